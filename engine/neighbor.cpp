@@ -170,13 +170,11 @@ void NeighborList::build(const std::vector<Vec3>& x, const std::vector<double>& 
 }
 
 bool NeighborList::needs_rebuild(const std::vector<Vec3>& x, const Box& box, int threads) const {
-  if (x.size() != x_at_build_.size()) return true;
-  const double lim = 0.25 * skin_ * skin_;
+  if (!built_for(x.size())) return true;
   const auto n = static_cast<std::int64_t>(x.size());
   bool moved = false;
 #pragma omp parallel for num_threads(threads) if (threads > 1) reduction(|| : moved) schedule(static)
-  for (std::int64_t i = 0; i < n; ++i)
-    moved = moved || norm2(box.min_image(x[i] - x_at_build_[i])) > lim;
+  for (std::int64_t i = 0; i < n; ++i) moved = moved || moved_too_far(i, x[i], box);
   return moved;
 }
 

@@ -19,6 +19,12 @@ class NeighborList {
   void build(const std::vector<Vec3>& x, const std::vector<double>& r, const Box& box,
              double reach, double skin);
   bool needs_rebuild(const std::vector<Vec3>& x, const Box& box, int threads = 1) const;
+  // The pieces of needs_rebuild(), for a caller that visits the particles anyway: the list was
+  // built for n particles, and particle i at x has moved more than skin/2 since.
+  bool built_for(std::size_t n) const { return x_at_build_.size() == n; }
+  bool moved_too_far(std::size_t i, const Vec3& x, const Box& box) const {
+    return norm2(box.min_image(x - x_at_build_[i])) > 0.25 * skin_ * skin_;
+  }
 
   std::size_t size() const { return offset.empty() ? 0 : offset.size() - 1; }
   std::size_t pairs() const { return partner.size(); }

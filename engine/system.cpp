@@ -249,30 +249,51 @@ void System::find_wall_candidates() {
 
 void System::step() {
   const double h = 0.5 * dt_;
-  const auto n = static_cast<std::int64_t>(p_.size());
+  const std::size_t n = p_.size();
   const bool periodic = box_.any_periodic();
-  // The per-particle loops run on the force loop's threads too: left serial they would cap the
-  // speed-up of two threads well below two.
-#pragma omp parallel for num_threads(threads_) if (threads_ > 1) schedule(static)
-  for (std::int64_t i = 0; i < n; ++i) {
-    if (!p_.fixed[i]) {
-      p_.v[i] += (h * p_.inv_m[i]) * p_.f[i];
-      p_.w[i] += (h * p_.inv_i[i]) * p_.t[i];
+  pos_.resize(n);
+  // Two parallel regions per step, each over the same fixed partition as the force loop, so a
+  // particle's data stays on the core that owns its rows: the first half-kick and the drift,
+  // with the rebuild check and the packed positions in the same pass; then the forces, ending
+  // with the second half-kick.
+  bool moved = !nlist_.built_for(p_.size());
+  {
+    Vec3* __restrict x = p_.x.data();
+    Vec3* __restrict v = p_.v.data();
+    Vec3* __restrict w = p_.w.data();
+    Packed* __restrict pos = pos_.data();
+    const Vec3* f = p_.f.data();
+    const Vec3* t = p_.t.data();
+    const double* r = p_.r.data();
+    const double* inv_m = p_.inv_m.data();
+    const double* inv_i = p_.inv_i.data();
+    const auto* fixed = p_.fixed.data();
+    const Box box = box_;
+    const double dt = dt_;
+    const NeighborList& nl = nlist_;
+    const int nt = threads_;
+#pragma omp parallel num_threads(nt) if (nt > 1) reduction(|| : moved)
+    {
+      const auto tid = static_cast<std::size_t>(omp_get_thread_num());
+      const std::size_t begin = n * tid / nt, end = n * (tid + 1) / nt;
+      for (std::size_t i = begin; i < end; ++i) {
+        if (!fixed[i]) {
+          v[i] += (h * inv_m[i]) * f[i];
+          w[i] += (h * inv_i[i]) * t[i];
+        }
+        Vec3 xi = x[i] + dt * v[i];
+        if (periodic) box.wrap(xi);
+        x[i] = xi;
+        pos[i] = {xi.x, xi.y, xi.z, r[i]};
+        moved = moved || nl.moved_too_far(i, xi, box);
+      }
     }
-    p_.x[i] += dt_ * p_.v[i];
-    if (periodic) box_.wrap(p_.x[i]);
   }
   ++steps_;
   time_ = static_cast<double>(steps_) * dt_;
   for (auto& w : walls_) w.point += dt_ * w.velocity;
-  if (nlist_.needs_rebuild(p_.x, box_, threads_)) rebuild_neighbors();
-  compute_forces();
-#pragma omp parallel for num_threads(threads_) if (threads_ > 1) schedule(static)
-  for (std::int64_t i = 0; i < n; ++i) {
-    if (p_.fixed[i]) continue;
-    p_.v[i] += (h * p_.inv_m[i]) * p_.f[i];
-    p_.w[i] += (h * p_.inv_i[i]) * p_.t[i];
-  }
+  if (moved) rebuild_neighbors();
+  std::visit([this](auto model) { force_loop<decltype(model)>(true); }, model_);
 }
 
 void System::run(long steps) {
@@ -281,7 +302,7 @@ void System::run(long steps) {
 
 void System::compute_forces() {
   refresh_packed_positions();
-  std::visit([this](auto model) { force_loop<decltype(model)>(); }, model_);
+  std::visit([this](auto model) { force_loop<decltype(model)>(false); }, model_);
 }
 
 namespace {
@@ -347,7 +368,7 @@ inline Vec3 bridge_across_gap(const PairParams& pp, ContactHistory& h, double s,
 }  // namespace
 
 template <class Model>
-void System::force_loop() {
+void System::force_loop(bool kick) {
   const std::size_t n = p_.size();
   const int nt = threads_;
   const Vec3* x = p_.x.data();
@@ -357,9 +378,12 @@ void System::force_loop() {
   const int* mat = p_.material.data();
   const double dt = dt_;
 
-  // Rows [begin, end) into the force and torque buffers F, T. A pair's forces go to both
-  // particles, so each thread owns a full-length buffer; the buffers are summed in thread order,
-  // which keeps the result bit-identical for a given thread count.
+  // Rows [begin, end) into the force and torque arrays F, T. A pair's forces go to both
+  // particles; a pair's row is its smaller index, so a thread writes its own rows and partners
+  // j >= end that belong to later threads. Those go to the thread's spill list instead, which
+  // their owners add after the loop in thread order: no thread writes another's rows, no
+  // full-length buffer per thread is zeroed and summed, and the result is bit-identical for a
+  // given thread count.
   // Everything the loop reads goes through local pointers: its stores (forces, the byte-sized
   // active flags) could otherwise alias the members and force reloads on every pair.
   const std::uint32_t* off = nlist_.offset.data();
@@ -374,7 +398,8 @@ void System::force_loop() {
   // The reference: one contact at a time, each law evaluated where the pair is met.
   auto pairs_reference = [&, off, part, pos, act, hist, tab, n_mat, box](
                              std::size_t begin, std::size_t end, Vec3* __restrict F,
-                             Vec3* __restrict T, std::vector<ContactForce>* rec) {
+                             Vec3* __restrict T, std::vector<ContactForce>* rec,
+                             std::vector<Spill>& spill) {
     for (std::size_t i = begin; i < end; ++i) {
       const Packed pi = pos[i];
       const double ri = pi.r;
@@ -400,7 +425,8 @@ void System::force_loop() {
               const Vec3 f = bridge_across_gap(tab[mi * n_mat + mat[j]], h, dist - rsum,
                                                ri * pj.r / rsum, (1.0 / dist) * d);
               fi += f;
-              F[j] -= f;
+              if (j < end) F[j] -= f;
+              else spill.push_back({j, -f, Vec3{}});
               if (rec) rec->push_back({x[i], x[i] - d, f});
             }
           }
@@ -419,10 +445,14 @@ void System::force_loop() {
                                           vi - v[j] - cross(li * wi + lj * wj, nv), wi - wj, xi,
                                           ri * pj.r * dist * inv, dt);
         fi += c.f;
-        F[j] -= c.f;
         if (rec) rec->push_back({x[i], x[i] - d, c.f});
         ti += c.rolling_torque - ri * c.n_x_ft;
-        T[j] -= c.rolling_torque + pj.r * c.n_x_ft;
+        if (j < end) {
+          F[j] -= c.f;
+          T[j] -= c.rolling_torque + pj.r * c.n_x_ft;
+        } else {
+          spill.push_back({j, -c.f, -(c.rolling_torque + pj.r * c.n_x_ft)});
+        }
       }
       F[i] += fi;
       T[i] += ti;
@@ -436,7 +466,7 @@ void System::force_loop() {
   auto pairs_batched = [&, off, part, pos, act, hist, tab, n_mat, box](
                            std::size_t begin, std::size_t end, Vec3* __restrict F,
                            Vec3* __restrict T, std::vector<ContactForce>* rec,
-                           ContactBatch& b) {
+                           std::vector<Spill>& spill, ContactBatch& b) {
     // Locals, not the closure's copies: the byte-sized stores (flags) could alias those and
     // force reloads on every pair.
     const std::uint32_t* const offs = off;
@@ -455,7 +485,9 @@ void System::force_loop() {
       std::size_t row;  // the row whose sums fi, ti are being formed
       Vec3 fi, ti;
     } sums{begin, {}, {}};
-    auto drain = [&b, &sums, table, dt, x, histories, F, T, rec, uniform](int count) {
+    const auto owned = static_cast<std::uint32_t>(end);
+    auto drain = [&b, &sums, &spill, table, dt, x, histories, F, T, rec, uniform,
+                  owned](int count) {
       b.n = count;
       if (uniform) evaluate_batch<Model::rolling, Model::capillary, true>(b, table, dt);
       else evaluate_batch<Model::rolling, Model::capillary, false>(b, table, dt);
@@ -496,16 +528,22 @@ void System::force_loop() {
         if (b.gap[l]) {
           const Vec3 f{b.gfx[l], b.gfy[l], b.gfz[l]};
           fi += f;
-          F[j] -= f;
+          if (j < owned) F[j] -= f;
+          else spill.push_back({j, -f, Vec3{}});
           if (rec) rec->push_back({x[i], x[i] - Vec3{b.dx[l], b.dy[l], b.dz[l]}, f});
           continue;
         }
         const Vec3 f{b.fx[l], b.fy[l], b.fz[l]};
         fi += f;
-        F[j] -= f;
         if (rec) rec->push_back({x[i], x[i] - Vec3{b.dx[l], b.dy[l], b.dz[l]}, f});
         ti += Vec3{b.tix[l], b.tiy[l], b.tiz[l]};
-        T[j] -= Vec3{b.tjx[l], b.tjy[l], b.tjz[l]};
+        const Vec3 tj{b.tjx[l], b.tjy[l], b.tjz[l]};
+        if (j < owned) {
+          F[j] -= f;
+          T[j] -= tj;
+        } else {
+          spill.push_back({j, -f, -tj});
+        }
         ContactHistory& h = histories[b.slot[l]];
         h.ft = {b.ftx_out[l], b.fty_out[l], b.ftz_out[l]};
         if constexpr (Model::rolling) h.xr = {b.xrx_out[l], b.xry_out[l], b.xrz_out[l]};
@@ -592,100 +630,123 @@ void System::force_loop() {
   // particles of [begin, end) that can reach each wall.
   auto walls = [&](std::size_t begin, std::size_t end, Vec3* __restrict F, Vec3* __restrict T,
                    Vec3* __restrict WF, std::vector<ContactForce>* rec) {
-    for (std::size_t wi = 0; wi < walls_.size(); ++wi) {
-      const Wall& wall = walls_[wi];
-      const auto& cand = wall_candidates_[wi];
+    // Locals, as in the pair loop: the stores to F and T could alias the captured variables.
+    const Vec3* const px = x;
+    const Vec3* const pv = v;
+    const Vec3* const pw = w;
+    const double* const pr = r;
+    const int* const pmat = mat;
+    const double step_dt = dt;
+    const std::size_t count = n;
+    const Wall* const wall_list = walls_.data();
+    const std::size_t n_walls = walls_.size();
+    const std::vector<std::uint32_t>* const candidates = wall_candidates_.data();
+    ContactHistory* const wall_history = wall_hist_.data();
+    for (std::size_t wi = 0; wi < n_walls; ++wi) {
+      const Wall& wall = wall_list[wi];
+      const auto& cand = candidates[wi];
+      // Summed here, stored once: the threads' WF are neighbours in memory, and a store per
+      // contact would bounce their cache line between the cores.
+      Vec3 on_wall;
       for (auto c = std::lower_bound(cand.begin(), cand.end(), static_cast<std::uint32_t>(begin));
            c != cand.end() && *c < end; ++c) {
         const std::size_t i = *c;
-        const double ri = r[i];
-        const PairParams& pp = wall.params[mat[i]];
-        ContactHistory& h = wall_hist_[wi * n + i];
-        if (!wall.acts_on(x[i])) {
+        const double ri = pr[i];
+        const PairParams& pp = wall.params[pmat[i]];
+        ContactHistory& h = wall_history[wi * count + i];
+        if (!wall.acts_on(px[i])) {
           if (h.touching || h.bridge) h = ContactHistory{};
           continue;
         }
         const Vec3& nv = wall.normal;
-        const double xi = ri - dot(x[i] - wall.point, nv);
+        const double xi = ri - dot(px[i] - wall.point, nv);
         if (xi <= 0) {
           if (h.touching) h = ContactHistory{Vec3{}, Vec3{}, h.bridge, 0};
           if constexpr (Model::capillary) {
             if (h.bridge) {
               const Vec3 f = bridge_across_gap(pp, h, -xi, ri, nv);
               F[i] += f;
-              WF[wi] -= f;
-              if (rec) rec->push_back({x[i], x[i] - (ri - xi) * nv, f});
+              on_wall -= f;
+              if (rec) rec->push_back({px[i], px[i] - (ri - xi) * nv, f});
             }
           }
           continue;
         }
         const Contact ct = touching<Model>(pp, h, nv,
-                                           v[i] - wall.velocity - (ri - 0.5 * xi) * cross(w[i], nv),
-                                           w[i], xi, ri, dt);
+                                           pv[i] - wall.velocity - (ri - 0.5 * xi) * cross(pw[i], nv),
+                                           pw[i], xi, ri, step_dt);
         F[i] += ct.f;
-        WF[wi] -= ct.f;
-        if (rec) rec->push_back({x[i], x[i] - (ri - xi) * nv, ct.f});
+        on_wall -= ct.f;
+        if (rec) rec->push_back({px[i], px[i] - (ri - xi) * nv, ct.f});
         T[i] += ct.rolling_torque - ri * ct.n_x_ft;
       }
+      WF[wi] += on_wall;
     }
   };
 
   batches_.resize(static_cast<std::size_t>(nt));
-  auto rows = [&](std::size_t begin, std::size_t end, Vec3* F, Vec3* T, Vec3* WF,
-                  std::vector<ContactForce>* rec, ContactBatch& b) {
-    if (reference_kernel_) pairs_reference(begin, end, F, T, rec);
-    else pairs_batched(begin, end, F, T, rec, b);
+  thread_spill_.resize(static_cast<std::size_t>(nt));
+  auto rows = [&](std::size_t begin, std::size_t end, Vec3* WF, std::vector<ContactForce>* rec,
+                  std::vector<Spill>& spill, ContactBatch& b) {
+    Vec3* F = p_.f.data();
+    Vec3* T = p_.t.data();
+    std::fill(F + begin, F + end, Vec3{});
+    std::fill(T + begin, T + end, Vec3{});
+    spill.clear();
+    if (reference_kernel_) pairs_reference(begin, end, F, T, rec, spill);
+    else pairs_batched(begin, end, F, T, rec, spill, b);
     walls(begin, end, F, T, WF, rec);
   };
-
-  if (nt == 1) {
-    std::fill(p_.f.begin(), p_.f.end(), Vec3{});
-    std::fill(p_.t.begin(), p_.t.end(), Vec3{});
-    std::fill(wall_force_.begin(), wall_force_.end(), Vec3{});
-    records_.clear();
-    rows(0, n, p_.f.data(), p_.t.data(), wall_force_.data(), record_ ? &records_ : nullptr,
-         batches_[0]);
-  } else {
-    const std::size_t nw = walls_.size();
-    thread_wf_.assign(static_cast<std::size_t>(nt) * nw, Vec3{});
-    thread_records_.resize(static_cast<std::size_t>(nt));
-    thread_f_.resize(static_cast<std::size_t>(nt) * n);
-    thread_t_.resize(static_cast<std::size_t>(nt) * n);
-#pragma omp parallel num_threads(nt)
-    {
-      const std::size_t tid = static_cast<std::size_t>(omp_get_thread_num());
-      Vec3* F = thread_f_.data() + tid * n;
-      Vec3* T = thread_t_.data() + tid * n;
-      std::fill(F, F + n, Vec3{});
-      std::fill(T, T + n, Vec3{});
-      // A fixed partition of the rows, so the work split does not depend on the OpenMP runtime.
-      thread_records_[tid].clear();
-      rows(n * tid / nt, n * (tid + 1) / nt, F, T, thread_wf_.data() + tid * nw,
-           record_ ? &thread_records_[tid] : nullptr, batches_[tid]);
-#pragma omp barrier
-#pragma omp for schedule(static)
-      for (std::size_t i = 0; i < n; ++i) {
-        Vec3 fs, ts;
-        for (int t = 0; t < nt; ++t) {
-          fs += thread_f_[t * n + i];
-          ts += thread_t_[t * n + i];
+  // The owner's last pass over its rows: the spills of earlier threads, in thread order, then
+  // gravity, and with `kick` the second half-kick.
+  const double h = 0.5 * dt;
+  auto finish = [&](std::size_t tid, std::size_t begin, std::size_t end) {
+    for (std::size_t t = 0; t < tid; ++t)
+      for (const Spill& s : thread_spill_[t].list)
+        if (s.j >= begin && s.j < end) {
+          p_.f[s.j] += s.f;
+          p_.t[s.j] += s.t;
         }
-        p_.f[i] = fs + p_.m[i] * gravity_;
-        p_.t[i] = ts;
+    for (std::size_t i = begin; i < end; ++i) {
+      p_.f[i] += p_.m[i] * gravity_;
+      if (kick && !p_.fixed[i]) {
+        p_.v[i] += (h * p_.inv_m[i]) * p_.f[i];
+        p_.w[i] += (h * p_.inv_i[i]) * p_.t[i];
       }
     }
-    if (record_) {
-      records_.clear();
-      for (const auto& r : thread_records_) records_.insert(records_.end(), r.begin(), r.end());
-    }
-    for (std::size_t wi = 0; wi < nw; ++wi) {
-      Vec3 sum;
-      for (int t = 0; t < nt; ++t) sum += thread_wf_[t * nw + wi];
-      wall_force_[wi] = sum;
-    }
+  };
+
+  const std::size_t nw = walls_.size();
+  if (nt == 1) {
+    std::fill(wall_force_.begin(), wall_force_.end(), Vec3{});
+    records_.clear();
+    rows(0, n, wall_force_.data(), record_ ? &records_ : nullptr, thread_spill_[0].list, batches_[0]);
+    finish(0, 0, n);
     return;
   }
-  for (std::size_t i = 0; i < n; ++i) p_.f[i] += p_.m[i] * gravity_;
+  thread_wf_.assign(static_cast<std::size_t>(nt) * nw, Vec3{});
+  thread_records_.resize(static_cast<std::size_t>(nt));
+#pragma omp parallel num_threads(nt)
+  {
+    const std::size_t tid = static_cast<std::size_t>(omp_get_thread_num());
+    // A fixed partition of the rows, so the work split does not depend on the OpenMP runtime;
+    // step() moves the particles over the same partition.
+    const std::size_t begin = n * tid / nt, end = n * (tid + 1) / nt;
+    thread_records_[tid].clear();
+    rows(begin, end, thread_wf_.data() + tid * nw, record_ ? &thread_records_[tid] : nullptr,
+         thread_spill_[tid].list, batches_[tid]);
+#pragma omp barrier
+    finish(tid, begin, end);
+  }
+  if (record_) {
+    records_.clear();
+    for (const auto& r : thread_records_) records_.insert(records_.end(), r.begin(), r.end());
+  }
+  for (std::size_t wi = 0; wi < nw; ++wi) {
+    Vec3 sum;
+    for (int t = 0; t < nt; ++t) sum += thread_wf_[t * nw + wi];
+    wall_force_[wi] = sum;
+  }
 }
 
 Energy System::energy() const {

@@ -135,8 +135,10 @@ class System {
   static int saved_threads(const StateArchive& ar, const std::string& prefix = "system/");
 
  private:
+  // The forces at the current state; with `kick`, each thread also ends with the second
+  // half-kick of its particles (the velocity Verlet step's last part).
   template <class Model>
-  void force_loop();
+  void force_loop(bool kick);
   void rebuild_neighbors();
   void sort_particles(std::vector<std::uint32_t>& order) const;
   void refresh_packed_positions();
@@ -166,7 +168,17 @@ class System {
   std::vector<Packed> pos_;  // positions and radii together, as the pair loop reads them
   std::vector<std::vector<std::uint32_t>> wall_candidates_;  // per wall, rebuilt with the list
   std::vector<ContactHistory> wall_hist_;  // [w * N + i]
-  std::vector<Vec3> thread_f_, thread_t_;  // per-thread force buffers [thread * N + i]
+  // A thread's forces on particles beyond its own rows, added by their owner after the loop.
+  struct Spill {
+    std::uint32_t j;
+    Vec3 f, t;
+  };
+  // One cache line per thread's list: a push_back writes the list's end pointer, and lists on
+  // one line would bounce it between the cores.
+  struct alignas(64) SpillList {
+    std::vector<Spill> list;
+  };
+  std::vector<SpillList> thread_spill_;  // per thread
   std::vector<Vec3> wall_force_, thread_wf_;  // force of the particles on each wall
   bool record_ = false;
   bool reference_kernel_ = false;
