@@ -519,10 +519,11 @@ int run_command(const RunOptions& o) {
                   c.deposition_max_duration, n_particles);
       const auto td = Clock::now();
       const double dep_wall_before = dep_wall;
+      HealthGuard dep_guard(scene, *sys, c.deposition_dt);
       dep = deposit(*sys, scene, [&](const System& s, double ke) {
         dep_wall = dep_wall_before + std::chrono::duration<double>(Clock::now() - td).count();
         if (g_signal) throw interrupted(0, s.step_count(), 0);
-        if (const auto f = find_failure(s, scene)) throw std::runtime_error("deposition " + *f);
+        if (const auto f = dep_guard.check(s)) throw std::runtime_error("deposition " + *f);
         if (checkpoint_due()) checkpoint(0, s.step_count(), 0);
         status("deposition", s.time(), s.time() / c.deposition_max_duration);
         pd.set_extra(fmt::format("  KE {:.2g} J/particle (until {:.2g})", ke, c.until_kinetic_energy));
@@ -622,6 +623,8 @@ int run_command(const RunOptions& o) {
     };
     if (monitor && monitor->stationary()) steps_done = k_start - 1;  // stopped before the checkpoint
     Progress progress(!o.quiet, scene.cell ? "shear " : "", n_steps, scene.duration, n_particles);
+    HealthGuard health(scene, *sys, scene.dt,
+                      scene.cell ? std::optional<double>(scene.cell->v_shear) : std::nullopt);
     const auto t0 = Clock::now();
     auto shear_wall = [&]() { return shear_wall_before + std::chrono::duration<double>(Clock::now() - t0).count(); };
     for (long k = k_start; k <= n_steps && !(monitor && monitor->stationary()); ++k) {
@@ -652,7 +655,7 @@ int run_command(const RunOptions& o) {
       }
       if (k % 256 == 0 || k == n_steps) {
         // A diverged or leaking run stops with its reason; it is never checkpointed.
-        if (const auto f = find_failure(*sys, scene)) throw std::runtime_error(*f);
+        if (const auto f = health.check(*sys)) throw std::runtime_error(*f);
       }
       if (k % 64 == 0) {
         if (checkpoint_due()) checkpoint(1, k, shear_wall());

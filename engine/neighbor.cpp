@@ -101,9 +101,11 @@ void NeighborList::build(const std::vector<Vec3>& x, const std::vector<double>& 
     } else {
       double a = std::numeric_limits<double>::max(), b = -a;
       for (const auto& p : x) {
+        if (!std::isfinite(p[k])) continue;  // a diverging run, before its guard stops it
         a = std::min(a, p[k]);
         b = std::max(b, p[k]);
       }
+      if (a > b) a = b = 0;
       lo[k] = a;
       ext[k] = std::max(b - a, 0.0) * (1 + 1e-12) + 1e-300;
     }
@@ -131,7 +133,8 @@ void NeighborList::build(const std::vector<Vec3>& x, const std::vector<double>& 
     for (int k = 0; k < 3; ++k) {
       double u = (x[i][k] - lo[k]) * inv_w[k];
       if (box.periodic[k]) u -= nc[k] * std::floor(u / nc[k]);
-      c[k] = std::clamp(static_cast<int>(u), 0, nc[k] - 1);
+      // Clamped before the conversion: NaN (a diverged particle) and far-flung values included.
+      c[k] = u >= 0 ? static_cast<int>(std::min(u, static_cast<double>(nc[k] - 1))) : 0;
     }
     cell_of_[i] = static_cast<std::uint32_t>((c[2] * nc[1] + c[1]) * nc[0] + c[0]);
     ++cell_start_[cell_of_[i] + 1];

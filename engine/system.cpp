@@ -137,14 +137,22 @@ void System::sort_particles(std::vector<std::uint32_t>& order) const {
   const std::size_t n = p_.size();
   const double r_max = *std::max_element(p_.r.begin(), p_.r.end());
   const double width = 2.0 * r_max + reach_;
-  Vec3 lo = p_.x[0];
-  for (const auto& x : p_.x)
-    for (int k = 0; k < 3; ++k) lo[k] = std::min(lo[k], x[k]);
+  // Non-finite or far-flung positions (a diverging run, before its guard stops it) get a key
+  // like any other: coordinates outside [0, 2^21) cells are clamped, NaN taken as 0.
+  Vec3 lo{0, 0, 0};
+  bool first = true;
+  for (const auto& x : p_.x) {
+    if (!std::isfinite(x.x) || !std::isfinite(x.y) || !std::isfinite(x.z)) continue;
+    for (int k = 0; k < 3; ++k) lo[k] = first ? x[k] : std::min(lo[k], x[k]);
+    first = false;
+  }
   std::vector<std::pair<std::uint64_t, std::uint32_t>> key(n);
   for (std::size_t i = 0; i < n; ++i) {
     std::uint64_t c[3];
-    for (int k = 0; k < 3; ++k)
-      c[k] = static_cast<std::uint64_t>(std::max(0.0, (p_.x[i][k] - lo[k]) / width));
+    for (int k = 0; k < 3; ++k) {
+      const double u = (p_.x[i][k] - lo[k]) / width;
+      c[k] = u >= 0 ? static_cast<std::uint64_t>(std::min(u, 2097151.0)) : 0;
+    }
     key[i] = {spread(c[0]) | spread(c[1]) << 1 | spread(c[2]) << 2, static_cast<std::uint32_t>(i)};
   }
   std::sort(key.begin(), key.end());
@@ -776,6 +784,27 @@ Energy System::energy() const {
     }
   }
   return e;
+}
+
+Overlap System::largest_overlap() const {
+  Overlap o;
+  const std::size_t n = p_.size();
+  for (std::size_t i = 0; i < n; ++i) {
+    for (std::uint32_t k = nlist_.offset[i]; k < nlist_.offset[i + 1]; ++k) {
+      const std::uint32_t j = nlist_.partner[k];
+      if (p_.fixed[i] && p_.fixed[j]) continue;
+      const double xi = p_.r[i] + p_.r[j] - norm(box_.min_image(p_.x[i] - p_.x[j]));
+      const double ratio = xi / std::min(p_.r[i], p_.r[j]);
+      if (ratio > o.ratio) o = {ratio, p_.id[i], p_.id[j], -1};
+    }
+    if (p_.fixed[i]) continue;
+    for (std::size_t w = 0; w < walls_.size(); ++w) {
+      if (!walls_[w].acts_on(p_.x[i])) continue;
+      const double xi = p_.r[i] - dot(p_.x[i] - walls_[w].point, walls_[w].normal);
+      if (xi / p_.r[i] > o.ratio) o = {xi / p_.r[i], p_.id[i], -1, static_cast<int>(w)};
+    }
+  }
+  return o;
 }
 
 double System::kinetic_energy() const {

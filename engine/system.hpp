@@ -44,6 +44,14 @@ struct Wall {
   }
 };
 
+// The deepest contact relative to the smaller radius: two particles (wall = -1) or a particle and
+// wall `wall` (id_j = -1). Pairs of two fixed particles (glued grains) are not counted.
+struct Overlap {
+  double ratio = 0;
+  std::int64_t id_i = -1, id_j = -1;
+  int wall = -1;
+};
+
 struct Energy {
   double kinetic = 0;     // translational, free particles
   double rotational = 0;  // free particles
@@ -108,6 +116,7 @@ class System {
   bool reference_kernel() const { return reference_kernel_; }
 
   Energy energy() const;
+  Overlap largest_overlap() const;  // O(pairs)
   double kinetic_energy() const;  // translational + rotational, free particles
   std::size_t free_particles() const;
   Vec3 momentum() const;  // of the free particles

@@ -49,6 +49,12 @@ target_link_libraries(wetdem_regression_tests PRIVATE wetdem_engine wetdem_db GT
   wetdem_warnings)
 gtest_discover_tests(wetdem_regression_tests PROPERTIES LABELS regression DISCOVERY_TIMEOUT 60)
 
+# stress: the engine's guards against scenes that push it (time steps past the bound, strong
+# cohesion, fast shear, overlaps, zero gravity, wide size distributions); a minute or so in all.
+add_executable(wetdem_stress_tests stress/test_stability.cpp)
+target_link_libraries(wetdem_stress_tests PRIVATE wetdem_engine GTest::gtest_main wetdem_warnings)
+gtest_discover_tests(wetdem_stress_tests PROPERTIES LABELS stress DISCOVERY_TIMEOUT 60)
+
 # The command line, end to end: exit codes, messages, files written or not.
 add_test(NAME cli COMMAND bash ${CMAKE_CURRENT_SOURCE_DIR}/cli/test_cli.sh $<TARGET_FILE:wetdem>
          ${CMAKE_SOURCE_DIR})
