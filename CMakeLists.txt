@@ -89,6 +89,7 @@ add_library(wetdem_study STATIC
   study/scheduler.cpp
   study/slurm.cpp
   study/analysis.cpp
+  study/accuracy.cpp
 )
 target_include_directories(wetdem_study PUBLIC ${CMAKE_SOURCE_DIR})
 target_link_libraries(wetdem_study PUBLIC wetdem_engine wetdem_db fmt::fmt tomlplusplus::tomlplusplus
@@ -104,7 +105,7 @@ target_include_directories(wetdem_reports PUBLIC ${CMAKE_SOURCE_DIR} ${CMAKE_BIN
 target_link_libraries(wetdem_reports PUBLIC wetdem_db wetdem_study fmt::fmt PRIVATE wetdem_warnings)
 
 add_executable(wetdem cli/main.cpp cli/run_command.cpp cli/study_command.cpp cli/bench_command.cpp
-  cli/snapshot_command.cpp)
+  cli/accuracy_command.cpp cli/snapshot_command.cpp)
 target_link_libraries(wetdem PRIVATE wetdem_engine wetdem_db wetdem_study wetdem_reports CLI11::CLI11
   wetdem_warnings)
 

@@ -78,7 +78,8 @@ CLI::App* add_bench_command(CLI::App& app, BenchOptions& o) {
       "A cell scene deposits its bed first (or loads it from the cache, keyed by the scene as "
       "run), starts shear, shears for --warmup seconds so that contacts and bridges are "
       "established, then times --steps steps. Throughput counts mobile particles only.");
-  cmd->add_option("scene", o.scene, "Scene file (TOML)")->required()->type_name("SCENE.toml");
+  cmd->add_option("scene", o.scene, "Scene file (TOML)")->type_name("SCENE.toml");
+  o.accuracy_cmd = add_accuracy_command(*cmd, o.accuracy);
   cmd->add_option("--steps,-n", o.steps, "Timed steps")->capture_default_str()->check(CLI::PositiveNumber);
   cmd->add_option("--warmup", o.warmup, "Seconds of shear (or of the scene) before timing")
       ->capture_default_str()
@@ -99,6 +100,11 @@ CLI::App* add_bench_command(CLI::App& app, BenchOptions& o) {
 }
 
 int bench_command(const BenchOptions& o) {
+  if (o.accuracy_cmd && o.accuracy_cmd->parsed()) return accuracy_command(o.accuracy);
+  if (o.scene.empty()) {
+    std::fprintf(stderr, "wetdem bench: expected a scene file (wetdem bench SCENE.toml) or 'accuracy FILE'\n");
+    return kExitBadInput;
+  }
   Scene scene;
   try {
     scene = load_scene(o.scene, o.sets);

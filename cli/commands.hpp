@@ -45,6 +45,17 @@ struct ExportOptions {
 CLI::App* add_export_command(CLI::App& app, ExportOptions& options);
 int export_command(const ExportOptions& options);
 
+struct AccuracyOptions {
+  std::string file, out;
+  int jobs = 0;
+  double checkpoint_every = 300;
+  bool table_only = false;
+};
+
+// `wetdem bench accuracy`: cli/accuracy_command.cpp, a subcommand of bench.
+CLI::App* add_accuracy_command(CLI::App& bench, AccuracyOptions& options);
+int accuracy_command(const AccuracyOptions& options);
+
 struct BenchOptions {
   std::string scene;
   long steps = 2000;
@@ -53,6 +64,8 @@ struct BenchOptions {
   std::vector<std::string> sets;
   std::string cache;
   bool no_cache = false;
+  AccuracyOptions accuracy;  // `wetdem bench accuracy FILE`
+  CLI::App* accuracy_cmd = nullptr;
 };
 
 // `wetdem bench`: cli/bench_command.cpp.

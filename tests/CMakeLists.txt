@@ -22,6 +22,7 @@ add_executable(wetdem_unit_tests
   unit/test_study.cpp
   unit/test_slurm.cpp
   unit/test_analysis.cpp
+  unit/test_accuracy.cpp
 )
 target_link_libraries(wetdem_unit_tests PRIVATE wetdem_engine wetdem_db wetdem_reports wetdem_study
   GTest::gtest_main wetdem_warnings)
