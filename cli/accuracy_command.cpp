@@ -184,7 +184,7 @@ int accuracy_command(const AccuracyOptions& o) {
       std::vector<Running> running;
       std::size_t next = 0;
       bool stopping = false;
-      while (next < pending.size() || !running.empty()) {
+      while ((!stopping && next < pending.size()) || !running.empty()) {
         while (!stopping && !g_stop && next < pending.size() && static_cast<int>(running.size()) < jobs) {
           const std::size_t v = pending[next++];
           const int lock = try_lock_run(out, ids[v]);
