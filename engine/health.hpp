@@ -2,8 +2,9 @@
 // A run that has gone wrong is stopped with its reason instead of writing nonsense. The guards,
 // each O(N) or O(pairs), checked every few hundred steps:
 //  - a non-finite position, velocity or angular velocity (the integration diverged);
-//  - an overlap beyond kMaxOverlap of the smaller radius, between two particles or a particle and
-//    a wall (the contact is too stiff for the time step, or particles were inserted overlapping);
+//  - an overlap beyond kMaxOverlap of the smaller radius, between two free particles or a free
+//    particle and a wall (the contact is too stiff for the time step, or particles were inserted
+//    overlapping); contacts with glued grains are left out (System::largest_overlap);
 //  - a particle faster than kSpeedFactor times the fastest speed the scene's sources can give it
 //    (free fall over the scene, the walls, the initial velocities, a bridge pulling two particles
 //    together over its rupture distance): energy from nowhere, the signature of an unstable step;

@@ -792,7 +792,7 @@ Overlap System::largest_overlap() const {
   for (std::size_t i = 0; i < n; ++i) {
     for (std::uint32_t k = nlist_.offset[i]; k < nlist_.offset[i + 1]; ++k) {
       const std::uint32_t j = nlist_.partner[k];
-      if (p_.fixed[i] && p_.fixed[j]) continue;
+      if (p_.fixed[i] || p_.fixed[j]) continue;
       const double xi = p_.r[i] + p_.r[j] - norm(box_.min_image(p_.x[i] - p_.x[j]));
       const double ratio = xi / std::min(p_.r[i], p_.r[j]);
       if (ratio > o.ratio) o = {ratio, p_.id[i], p_.id[j], -1};

@@ -45,7 +45,9 @@ struct Wall {
 };
 
 // The deepest contact relative to the smaller radius: two particles (wall = -1) or a particle and
-// wall `wall` (id_j = -1). Pairs of two fixed particles (glued grains) are not counted.
+// wall `wall` (id_j = -1). Pairs with a fixed particle (a glued grain) are not counted: a rough
+// wall's grains move kinematically and can squeeze a trapped grain deeper than any free contact
+// goes, which is the model, not a numerical failure (seen: 0.23 of the radius at t_c/100).
 struct Overlap {
   double ratio = 0;
   std::int64_t id_i = -1, id_j = -1;

@@ -73,6 +73,12 @@ add_test(NAME report COMMAND bash ${CMAKE_CURRENT_SOURCE_DIR}/cli/test_report.sh
          ${CMAKE_SOURCE_DIR})
 set_tests_properties(report PROPERTIES LABELS cli TIMEOUT 600)
 
+# wetdem bench accuracy end to end on a tiny accuracy file: table, CSV, plots, SIGTERM and resume
+# to the same table, nothing rerun, bad input (about a minute on 2 cores).
+add_test(NAME accuracy COMMAND bash ${CMAKE_CURRENT_SOURCE_DIR}/cli/test_accuracy.sh $<TARGET_FILE:wetdem>
+         ${CMAKE_SOURCE_DIR})
+set_tests_properties(accuracy PROPERTIES LABELS cli TIMEOUT 600)
+
 # The Slurm backend against a real single-node Slurm (munged, slurmctld, slurmd on localhost,
 # installed from Debian's packages if missing; skipped, exit 77, when that cannot be done): the CI
 # study submitted, one array task cancelled with scancel and one killed midway, resubmitted, each

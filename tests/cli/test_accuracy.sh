@@ -1,0 +1,96 @@
+#!/usr/bin/env bash
+# wetdem bench accuracy, end to end on a tiny accuracy file (the CI cell, 0.02 s of shear, a
+# reference and three variants):
+#  - every run finishes, the table is printed with one row per variant, accuracy.csv has them
+#    all with finite errors for A/A0, and the SVG plots are written;
+#  - the skin variant changes only the order of round-off: its errors are small;
+#  - SIGTERM to the manager while runs are going exits 130 with the runs checkpointed, and the
+#    same command then finishes with the same table as an uninterrupted campaign (bit for bit);
+#  - run again, nothing is rerun (the run files keep their mtime) and the table is the same;
+#  - a bad accuracy file is exit 2 with file:line:col and nothing run.
+# Usage: test_accuracy.sh WETDEM SOURCE_DIR
+set -u
+WETDEM=$1
+SRC=$2
+T=$(mktemp -d)
+trap 'rm -rf "$T"' EXIT
+fails=0
+ok() { echo "ok: $*"; }
+bad() { echo "FAIL: $*"; fails=$((fails + 1)); }
+
+cat >"$T/acc.toml" <<EOT
+[accuracy]
+scene = "$SRC/configs/ci.toml"
+set = ["simulation.duration=0.02", "cell.deposition.max_duration=0.06",
+       "output.fields.every=0.004", "output.fields.window=[0.008, 0.02]", "output.series.every=0.002"]
+threads = 1
+jobs = 2
+[reference]
+set = ["simulation.dt=1e-6"]
+[[knob]]
+name = "time step"
+key = "simulation.dt"
+values = [2e-6]
+[[knob]]
+name = "skin"
+key = "simulation.skin"
+values = [2e-4]
+[[knob]]
+name = "CG cell"
+key = "output.fields.cell_dp"
+values = [2.0]
+EOT
+
+"$WETDEM" bench accuracy "$T/acc.toml" -o "$T/a" >"$T/a.out" 2>"$T/a.err"
+rc=$?
+[ $rc -eq 0 ] && ok "bench accuracy finished" || bad "bench accuracy: rc $rc $(tail -3 "$T/a.err")"
+rows=$(grep -c -E '^(reference|time step|skin|CG cell) ' "$T/a.out")
+[ "$rows" -eq 4 ] && ok "the table has the reference and 3 variants" || bad "table rows $rows: $(cat "$T/a.out")"
+[ -s "$T/a/accuracy.svg" ] && [ -s "$T/a/accuracy_A.svg" ] && grep -q "<svg" "$T/a/accuracy.svg" &&
+  ok "plots written" || bad "plots missing"
+n=$(tail -n +2 "$T/a/accuracy.csv" | wc -l)
+[ "$n" -eq 4 ] && ok "accuracy.csv has 4 rows" || bad "accuracy.csv: $(cat "$T/a/accuracy.csv")"
+# Column 7 is A_over_A0_error (knob,value,shear_wall,dep_wall,psps,A_over_A0,A_over_A0_error,...).
+finite=$(tail -n +2 "$T/a/accuracy.csv" | awk -F'","|",|,' '{ if ($7 + 0 == $7 && $7 != "nan") c++ } END { print c + 0 }')
+[ "$finite" -eq 4 ] && ok "every row has a finite A/A0 error" || bad "A/A0 errors: $(cut -d, -f1-7 "$T/a/accuracy.csv")"
+skin_err=$(grep '^"skin"' "$T/a/accuracy.csv" | awk -F, '{ e = $7; if (e < 0) e = -e; print (e < 0.01) ? "small" : e }')
+[ "$skin_err" = small ] && ok "the skin variant's A/A0 error is below 0.01" || bad "skin A/A0 error $skin_err"
+
+# Interrupted and resumed: the same table as the uninterrupted campaign.
+"$WETDEM" bench accuracy "$T/acc.toml" -o "$T/b" --checkpoint-every 1000 >"$T/b1.out" 2>"$T/b1.err" &
+pid=$!
+for _ in $(seq 1 100); do
+  ls "$T"/b/runs/*/log.txt >/dev/null 2>&1 && grep -q "shear" "$T"/b/runs/*/log.txt 2>/dev/null && break
+  sleep 0.2
+done
+kill -TERM $pid
+wait $pid
+rc=$?
+[ $rc -eq 130 ] && ok "SIGTERM: exit 130" || bad "SIGTERM: rc $rc $(tail -2 "$T/b1.err")"
+ls "$T"/b/runs/*/checkpoint.h5 >/dev/null 2>&1 && ok "interrupted runs left checkpoints" || bad "no checkpoint after SIGTERM"
+"$WETDEM" bench accuracy "$T/acc.toml" -o "$T/b" >"$T/b2.out" 2>"$T/b2.err"
+rc=$?
+[ $rc -eq 0 ] && ok "resumed campaign finished" || bad "resume: rc $rc $(tail -3 "$T/b2.err")"
+# Wall times differ; every physics column must not.
+if diff <(cut -d, -f1,2,6-13 "$T/a/accuracy.csv") <(cut -d, -f1,2,6-13 "$T/b/accuracy.csv") >/dev/null; then
+  ok "resumed table = uninterrupted table (A/A0, band phi, centre, width and their errors)"
+else
+  bad "resumed table differs: $(diff <(cut -d, -f1,2,6-13 "$T/a/accuracy.csv") <(cut -d, -f1,2,6-13 "$T/b/accuracy.csv"))"
+fi
+
+# Again: nothing rerun.
+before=$(stat -c %Y "$T"/a/runs/*/run.h5 | sort | md5sum)
+"$WETDEM" bench accuracy "$T/acc.toml" -o "$T/a" >"$T/c.out" 2>"$T/c.err"
+after=$(stat -c %Y "$T"/a/runs/*/run.h5 | sort | md5sum)
+grep -q "4 runs, 0 to do" "$T/c.err" && [ "$before" = "$after" ] && ok "a finished campaign reruns nothing" ||
+  bad "rerun: $(head -2 "$T/c.err")"
+
+# Bad input.
+printf '[accuracy]\nscene = "%s/configs/ci.toml"\n[[knob]]\nname = "x"\nkye = "simulation.dt"\nvalues = [1e-6]\n' "$SRC" >"$T/bad.toml"
+"$WETDEM" bench accuracy "$T/bad.toml" -o "$T/bad" >"$T/bad.out" 2>"$T/bad.err"
+rc=$?
+[ $rc -eq 2 ] && grep -q "bad.toml:5:1: knob.kye: unknown key" "$T/bad.err" && [ ! -e "$T/bad" ] &&
+  ok "bad file: exit 2, $(cat "$T/bad.err")" || bad "bad file: rc $rc $(cat "$T/bad.err")"
+
+[ $fails -eq 0 ] && echo "all ok" || echo "$fails failed"
+exit $((fails > 0))
