@@ -45,21 +45,22 @@ std::string csv_quote(const std::string& s) {
 
 void write_outputs(const std::string& out, const AccuracySpec& spec, const std::vector<AccuracyRow>& rows) {
   std::string csv = "knob,value,shear_wall_seconds,deposition_wall_seconds,particle_steps_per_second";
+  // (particle_steps, the load-independent cost, is the last column: older readers keep theirs)
   for (const auto& k : accuracy_metric_names()) csv += fmt::format(",{0},{0}_error", k);
-  csv += ",score,pareto\n";
+  csv += ",score,pareto,particle_steps\n";
   for (const auto& r : rows) {
     csv += fmt::format("{},{},{:.6g},{:.6g},{:.6g}", csv_quote(r.variant.knob), csv_quote(r.variant.label),
                        r.metrics.wall_seconds, r.metrics.deposition_seconds, r.metrics.particle_steps_per_second);
     for (const auto& k : accuracy_metric_names())
       csv += fmt::format(",{:.9g},{:.9g}", r.metrics.value.at(k), r.error.at(k));
-    csv += fmt::format(",{:.6g},{}\n", r.score, r.pareto ? 1 : 0);
+    csv += fmt::format(",{:.6g},{},{:.6g}\n", r.score, r.pareto ? 1 : 0, r.metrics.particle_steps);
   }
   write_file_atomic((fs::path(out) / "accuracy.csv").string(), csv);
 
   auto plot = [&](const std::string& file, const std::string& y_label, auto&& y_of) {
     plot::XYPlot p;
     p.title = fmt::format("Run time against error: {}\none knob at a time from the reference", spec.file);
-    p.x_label = "wall time of the shear [s]";
+    p.x_label = "cost of the shear [1e9 particle-steps] (wall time = cost / throughput)";
     p.y_label = y_label;
     std::vector<std::string> knobs;
     for (const auto& r : rows)
@@ -73,8 +74,8 @@ void write_outputs(const std::string& out, const AccuracySpec& spec, const std::
       for (const auto& r : rows)
         if (r.variant.knob == knobs[q]) pts.push_back(&r);
       std::sort(pts.begin(), pts.end(),
-                [](auto* a, auto* b) { return a->metrics.wall_seconds < b->metrics.wall_seconds; });
-      for (const auto* r : pts) c.x.push_back(r->metrics.wall_seconds), c.y.push_back(y_of(*r));
+                [](auto* a, auto* b) { return a->metrics.particle_steps < b->metrics.particle_steps; });
+      for (const auto* r : pts) c.x.push_back(1e-9 * r->metrics.particle_steps), c.y.push_back(y_of(*r));
       p.curves.push_back(c);
       c.label.clear();
       c.style = plot::Curve::Style::points;
@@ -85,7 +86,7 @@ void write_outputs(const std::string& out, const AccuracySpec& spec, const std::
     ref.label = "reference";
     ref.style = plot::Curve::Style::points;
     ref.width_px = 5;
-    ref.x = {rows.front().metrics.wall_seconds};
+    ref.x = {1e-9 * rows.front().metrics.particle_steps};
     ref.y = {0.0};
     p.curves.push_back(ref);
     p.notes.push_back("labels: see accuracy.csv; Pareto front marked there");
@@ -99,14 +100,14 @@ void write_outputs(const std::string& out, const AccuracySpec& spec, const std::
 }
 
 void print_table(const std::vector<AccuracyRow>& rows) {
-  std::printf("%-16s %-24s %9s %9s %9s %9s %8s %8s %8s %8s %8s %8s %7s %s\n", "knob", "value", "wall_s",
-              "psps", "A/A0", "dA/A0", "phi_band", "dphi", "yc/dp", "dyc", "W/dp", "dW", "score", "pareto");
+  std::printf("%-16s %-24s %9s %9s %9s %9s %9s %8s %8s %8s %8s %8s %8s %7s %s\n", "knob", "value", "wall_s",
+              "psps", "Gpsteps", "A/A0", "dA/A0", "phi_band", "dphi", "yc/dp", "dyc", "W/dp", "dW", "score", "pareto");
   for (const auto& r : rows) {
     const auto& v = r.metrics.value;
     const auto& e = r.error;
-    std::printf("%-16s %-24s %9.4g %9.3g %9.5f %9.2e %8.4f %8.1e %8.3f %8.2f %8.3f %8.2f %7.3g %s\n",
+    std::printf("%-16s %-24s %9.4g %9.3g %9.4g %9.5f %9.2e %8.4f %8.1e %8.3f %8.2f %8.3f %8.2f %7.3g %s\n",
                 r.variant.knob.c_str(), r.variant.label.c_str(), r.metrics.wall_seconds,
-                r.metrics.particle_steps_per_second, v.at("A_over_A0"), e.at("A_over_A0"), v.at("band_phi"),
+                r.metrics.particle_steps_per_second, 1e-9 * r.metrics.particle_steps, v.at("A_over_A0"), e.at("A_over_A0"), v.at("band_phi"),
                 e.at("band_phi"), v.at("band_centre_dp"), e.at("band_centre_dp"), v.at("band_width_dp"),
                 e.at("band_width_dp"), r.score, r.pareto ? "*" : "");
   }

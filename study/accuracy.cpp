@@ -202,6 +202,7 @@ AccuracyMetrics read_accuracy_metrics(const std::string& run_file) {
   auto get = [&](const char* k) { const auto it = r.find(k); return it == r.end() ? kNaN : it->second; };
   m.wall_seconds = get("wall_seconds");
   m.particle_steps_per_second = get("particle_steps_per_second");
+  m.particle_steps = get("steps_run") * get("mobile_particles");
   m.value["A_over_A0"] = get("A_over_A0_stationary");
   m.value["band_phi"] = get("band_phi");
   m.value["band_centre_dp"] = kNaN;
@@ -247,12 +248,16 @@ std::vector<AccuracyRow> accuracy_table(const AccuracySpec& spec, const std::vec
     }
     rows.push_back(std::move(row));
   }
+  // The cost: particle-steps (independent of the machine's load), wall time without them.
+  auto cost = [](const AccuracyRow& r) {
+    return r.metrics.particle_steps > 0 ? r.metrics.particle_steps : r.metrics.wall_seconds;
+  };
   for (auto& a : rows) {
-    a.pareto = std::isfinite(a.metrics.wall_seconds);
+    a.pareto = std::isfinite(cost(a));
     for (const auto& b : rows) {
-      if (&a == &b || !std::isfinite(b.metrics.wall_seconds)) continue;
-      const bool no_worse = b.metrics.wall_seconds <= a.metrics.wall_seconds && b.score <= a.score;
-      const bool better = b.metrics.wall_seconds < a.metrics.wall_seconds || b.score < a.score;
+      if (&a == &b || !std::isfinite(cost(b))) continue;
+      const bool no_worse = cost(b) <= cost(a) && b.score <= a.score;
+      const bool better = cost(b) < cost(a) || b.score < a.score;
       if (no_worse && better) a.pareto = false;
     }
   }

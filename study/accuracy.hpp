@@ -66,6 +66,9 @@ BandFit fit_band(const std::vector<double>& vx, const std::vector<double>& y,
 struct AccuracyMetrics {
   double wall_seconds = 0;  // of the shear (what the knobs trade), deposition apart
   double deposition_seconds = 0, particle_steps_per_second = 0;
+  // Mobile particles x shear steps: the cost independent of the machine's load (wall time is
+  // this over the throughput).
+  double particle_steps = 0;
   std::map<std::string, double> value;  // A_over_A0, band_phi, band_centre_dp, band_width_dp
 };
 AccuracyMetrics read_accuracy_metrics(const std::string& run_file);
@@ -75,7 +78,7 @@ struct AccuracyRow {
   AccuracyMetrics metrics;
   std::map<std::string, double> error;  // variant - reference, per metric
   double score = 0;  // max |error| / tolerance over the metrics with a tolerance (0: reference)
-  bool pareto = false;  // no other row is both as fast and as accurate, and better in one
+  bool pareto = false;  // no other row is both as cheap and as accurate, and better in one
 };
 // rows[0] is the reference.
 std::vector<AccuracyRow> accuracy_table(const AccuracySpec& spec,
