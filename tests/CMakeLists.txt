@@ -79,6 +79,11 @@ add_test(NAME accuracy COMMAND bash ${CMAKE_CURRENT_SOURCE_DIR}/cli/test_accurac
          ${CMAKE_SOURCE_DIR})
 set_tests_properties(accuracy PROPERTIES LABELS cli TIMEOUT 600)
 
+# The defaults' errors within the tolerances bench/README.md states (25 minutes: label long).
+add_test(NAME accuracy_defaults COMMAND bash ${CMAKE_CURRENT_SOURCE_DIR}/cli/test_accuracy_defaults.sh
+         $<TARGET_FILE:wetdem> ${CMAKE_SOURCE_DIR})
+set_tests_properties(accuracy_defaults PROPERTIES LABELS "validation;long" TIMEOUT 5400)
+
 # The Slurm backend against a real single-node Slurm (munged, slurmctld, slurmd on localhost,
 # installed from Debian's packages if missing; skipped, exit 77, when that cannot be done): the CI
 # study submitted, one array task cancelled with scancel and one killed midway, resubmitted, each
