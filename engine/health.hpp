@@ -20,7 +20,11 @@
 
 namespace wetdem {
 
-inline constexpr double kMaxOverlap = 0.2;   // of the smaller radius
+// Of the smaller radius. Free contacts stay below 0.05 at the bound even under 1 N/m bridges
+// (tests/stress); a rough wall's kinematic grains squeeze a trapped grain against the wall plane to
+// 0.23 (seen at t_c/100 in a 16 d_p wide cell): that is the model driving, not an instability,
+// which runs past 0.5 within a few steps on its way to NaN.
+inline constexpr double kMaxOverlap = 0.5;
 inline constexpr double kSpeedFactor = 10.0;  // times the scene's characteristic speed
 inline constexpr double kEnergyRise = 0.01;   // of the energy scale, without work input
 

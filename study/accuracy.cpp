@@ -176,17 +176,20 @@ BandFit fit_band(const std::vector<double>& vx, const std::vector<double>& y, co
                  double v_half, double z_eval) {
   BandFit b{kNaN, kNaN, 0};
   if (y.empty() || z.empty() || vx.size() != y.size() * z.size() || !(v_half > 0)) return b;
+  // The row nearest z_eval and its neighbours above and below, pooled: a band a few cells wide
+  // leaves too few cells between the plateaus in one row.
   std::size_t row = 0;
   for (std::size_t k = 1; k < z.size(); ++k)
     if (std::abs(z[k] - z_eval) < std::abs(z[row] - z_eval)) row = k;
   std::vector<double> xs, ys;
-  for (std::size_t j = 0; j < y.size(); ++j) {
-    const double u = vx[row * y.size() + j] / v_half;
-    if (!std::isfinite(u) || std::abs(u) >= 0.9) continue;
-    // erf^-1(u) = Phi^-1((u + 1) / 2) / sqrt(2), Phi the standard normal distribution.
-    xs.push_back(gsl_cdf_ugaussian_Pinv(0.5 * (u + 1.0)) / std::sqrt(2.0));
-    ys.push_back(y[j]);
-  }
+  for (std::size_t k = row > 0 ? row - 1 : 0; k <= std::min(row + 1, z.size() - 1); ++k)
+    for (std::size_t j = 0; j < y.size(); ++j) {
+      const double u = vx[k * y.size() + j] / v_half;
+      if (!std::isfinite(u) || std::abs(u) >= 0.95) continue;
+      // erf^-1(u) = Phi^-1((u + 1) / 2) / sqrt(2), Phi the standard normal distribution.
+      xs.push_back(gsl_cdf_ugaussian_Pinv(0.5 * (u + 1.0)) / std::sqrt(2.0));
+      ys.push_back(y[j]);
+    }
   b.cells = static_cast<int>(xs.size());
   if (xs.size() < 3) return b;
   double c0, c1, cov00, cov01, cov11, sumsq;

@@ -28,9 +28,10 @@
 //   sets = [["simulation.duration=0.3", "output.fields.window=[0.15, 0.3]"]]
 // A variant is the reference with its knob's overrides applied last.
 //
-// The shear band (Fenistein & van Hecke 2003, PHYSICS.md §6): at the row of the last field window
-// nearest mid-height of the bed, v_x(y) = (V/2) erf((y - y_c) / W), fitted as the straight line
-// y = y_c + W erf^-1(2 v_x / V) through the cells with |2 v_x / V| < 0.9 (GSL least squares).
+// The shear band (Fenistein & van Hecke 2003, PHYSICS.md §6): at the rows of the last field window
+// nearest mid-height of the bed (that row and its two neighbours), v_x(y) = (V/2) erf((y - y_c) / W),
+// fitted as the straight line y = y_c + W erf^-1(2 v_x / V) through the cells with
+// |2 v_x / V| < 0.95 (GSL least squares).
 #include <map>
 #include <optional>
 #include <string>
@@ -58,7 +59,7 @@ struct BandFit {
   double centre = 0, width = 0;  // m; NaN when fewer than 3 cells qualify
   int cells = 0;
 };
-// vx row-major [z][y] on cell centres y (ny) and z (nz); v_half = V/2 > 0; the row nearest z_eval.
+// vx row-major [z][y] on cell centres y (ny) and z (nz); v_half = V/2 > 0; rows around z_eval.
 BandFit fit_band(const std::vector<double>& vx, const std::vector<double>& y,
                  const std::vector<double>& z, double v_half, double z_eval);
 

@@ -204,16 +204,16 @@ Scene pair_at(double x) {
   return parse_scene(t, "pair");
 }
 
-// Inserted 50 % of a radius deep. Expected: the overlap guard fires at the first check, naming
+// Inserted 70 % of a radius deep. Expected: the overlap guard fires at the first check, naming
 // both particles. Inserted 4 % deep: the grains push apart; elastic energy becomes kinetic
 // (no damping: the energy guard sees no rise), they separate below the speed ceiling.
 TEST(Stability, ParticlesInsertedOverlapping) {
   {
-    const Scene s = pair_at(1e-3 - 0.5 * 5e-4);
+    const Scene s = pair_at(1e-3 - 0.7 * 5e-4);
     System sys(s);
     const Outcome o = run_guarded(sys, s, s.dt, 1e-5, std::nullopt, 1);
     ASSERT_TRUE(o.stopped);
-    EXPECT_NE(o.message.find("particles 1 and 2 overlap by 0.5"), std::string::npos) << o.message;
+    EXPECT_NE(o.message.find("particles 1 and 2 overlap by 0.7"), std::string::npos) << o.message;
     EXPECT_NE(o.message.find("inserted overlapping"), std::string::npos) << o.message;
   }
   {
