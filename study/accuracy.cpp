@@ -223,7 +223,7 @@ AccuracyMetrics read_accuracy_metrics(const std::string& run_file) {
     const CellSpec& c = *scene.cell;
     const double d_p = 0.5 * (c.diameter_min + c.diameter_max);
     const BandFit b = fit_band(vx, y, z, 0.5 * c.v_shear, scene.domain_min.z + 0.5 * c.fill_height_dp * d_p);
-    m.value["band_centre_dp"] = b.centre / d_p;
+    m.value["band_centre_dp"] = (b.centre - 0.5 * c.size_dp[1] * d_p) / d_p;  // from the split
     m.value["band_width_dp"] = b.width / d_p;
   }
   try {

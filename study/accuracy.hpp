@@ -14,7 +14,7 @@
 //   [accuracy.tolerance]           # optional; the errors a variant may have to be "within"
 //   A_over_A0 = 0.002              # stationary A/A0 (absolute)
 //   band_phi = 0.005               # mean volume fraction of the shear band (absolute)
-//   band_centre_dp = 0.5           # shear-band centre at mid-height, mean diameters
+//   band_centre_dp = 0.5           # shear-band centre at mid-height from the split, mean diameters
 //   band_width_dp = 0.5            # shear-band width W at mid-height, mean diameters
 //   [reference]
 //   set = ["simulation.dt=1e-6"]   # the reference's own settings (small step, long run)
@@ -70,7 +70,8 @@ struct AccuracyMetrics {
   // Mobile particles x shear steps: the cost independent of the machine's load (wall time is
   // this over the throughput).
   double particle_steps = 0;
-  std::map<std::string, double> value;  // A_over_A0, band_phi, band_centre_dp, band_width_dp
+  // A_over_A0, band_phi, band_centre_dp (y_c - Ly/2), band_width_dp (W), lengths in mean diameters
+  std::map<std::string, double> value;
 };
 AccuracyMetrics read_accuracy_metrics(const std::string& run_file);
 
