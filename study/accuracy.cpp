@@ -1,13 +1,12 @@
 #include "study/accuracy.hpp"
 
 #include <fmt/format.h>
-#include <gsl/gsl_cdf.h>
-#include <gsl/gsl_fit.h>
 
 #include <algorithm>
 #include <cmath>
 #include <filesystem>
 #include <limits>
+#include <numbers>
 #include <sstream>
 #include <toml++/toml.h>
 
@@ -175,27 +174,28 @@ AccuracySpec load_accuracy(const std::string& path) {
 BandFit fit_band(const std::vector<double>& vx, const std::vector<double>& y, const std::vector<double>& z,
                  double v_half, double z_eval) {
   BandFit b{kNaN, kNaN, 0};
-  if (y.empty() || z.empty() || vx.size() != y.size() * z.size() || !(v_half > 0)) return b;
-  // The row nearest z_eval and its neighbours above and below, pooled: a band a few cells wide
-  // leaves too few cells between the plateaus in one row.
+  if (y.size() < 2 || z.empty() || vx.size() != y.size() * z.size() || !(v_half > 0)) return b;
   std::size_t row = 0;
   for (std::size_t k = 1; k < z.size(); ++k)
     if (std::abs(z[k] - z_eval) < std::abs(z[row] - z_eval)) row = k;
-  std::vector<double> xs, ys;
-  for (std::size_t k = row > 0 ? row - 1 : 0; k <= std::min(row + 1, z.size() - 1); ++k)
-    for (std::size_t j = 0; j < y.size(); ++j) {
-      const double u = vx[k * y.size() + j] / v_half;
-      if (!std::isfinite(u) || std::abs(u) >= 0.95) continue;
-      // erf^-1(u) = Phi^-1((u + 1) / 2) / sqrt(2), Phi the standard normal distribution.
-      xs.push_back(gsl_cdf_ugaussian_Pinv(0.5 * (u + 1.0)) / std::sqrt(2.0));
-      ys.push_back(y[j]);
+  // Per row: the centre where v_x changes sign (linear between the two cells), the width from the
+  // slope there, d/dy (V/2) erf((y - y_c)/W) = V / (sqrt(pi) W) at y_c. A band a cell or two wide
+  // leaves too few cells between the plateaus for a fit of the whole profile; this needs two.
+  double sum_c = 0, sum_w = 0;
+  for (std::size_t k = row > 0 ? row - 1 : 0; k <= std::min(row + 1, z.size() - 1); ++k) {
+    const double* v = &vx[k * y.size()];
+    for (std::size_t j = 0; j + 1 < y.size(); ++j) {
+      if (!std::isfinite(v[j]) || !std::isfinite(v[j + 1]) || !(v[j] < 0 && v[j + 1] >= 0)) continue;
+      const double slope = (v[j + 1] - v[j]) / (y[j + 1] - y[j]);
+      sum_c += y[j] - v[j] / slope;
+      sum_w += 2.0 * v_half / (std::sqrt(std::numbers::pi) * slope);
+      ++b.cells;
+      break;  // the first crossing from the wall moving at -V/2
     }
-  b.cells = static_cast<int>(xs.size());
-  if (xs.size() < 3) return b;
-  double c0, c1, cov00, cov01, cov11, sumsq;
-  gsl_fit_linear(xs.data(), 1, ys.data(), 1, xs.size(), &c0, &c1, &cov00, &cov01, &cov11, &sumsq);
-  b.centre = c0;
-  b.width = c1;
+  }
+  if (b.cells == 0) return b;
+  b.centre = sum_c / b.cells;
+  b.width = sum_w / b.cells;
   return b;
 }
 

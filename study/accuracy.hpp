@@ -28,10 +28,11 @@
 //   sets = [["simulation.duration=0.3", "output.fields.window=[0.15, 0.3]"]]
 // A variant is the reference with its knob's overrides applied last.
 //
-// The shear band (Fenistein & van Hecke 2003, PHYSICS.md §6): at the rows of the last field window
-// nearest mid-height of the bed (that row and its two neighbours), v_x(y) = (V/2) erf((y - y_c) / W),
-// fitted as the straight line y = y_c + W erf^-1(2 v_x / V) through the cells with
-// |2 v_x / V| < 0.95 (GSL least squares).
+// The shear band (Fenistein & van Hecke 2003, PHYSICS.md §6): v_x(y) = (V/2) erf((y - y_c) / W). In
+// the last field window, at the row nearest mid-height of the bed and its two neighbours: y_c where
+// v_x changes sign (linear between the two cells) and W from the slope there, V / (sqrt(pi) W),
+// averaged over the rows. (A band one or two cells wide, as in the demo cell, leaves too few cells
+// between the plateaus to fit the whole profile.)
 #include <map>
 #include <optional>
 #include <string>
@@ -56,8 +57,8 @@ struct AccuracySpec {
 AccuracySpec load_accuracy(const std::string& path);
 
 struct BandFit {
-  double centre = 0, width = 0;  // m; NaN when fewer than 3 cells qualify
-  int cells = 0;
+  double centre = 0, width = 0;  // m; NaN when no row has a crossing
+  int cells = 0;  // rows with a crossing
 };
 // vx row-major [z][y] on cell centres y (ny) and z (nz); v_half = V/2 > 0; rows around z_eval.
 BandFit fit_band(const std::vector<double>& vx, const std::vector<double>& y,

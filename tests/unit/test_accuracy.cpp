@@ -23,8 +23,10 @@ std::string write(const fs::path& dir, const std::string& name, const std::strin
 
 }  // namespace
 
-// v_x = (V/2) erf((y - y_c)/W) sampled on cell centres: the line fit through erf^-1 is exact, so
-// the centre and width come back to round-off (1e-9 m).
+// v_x = (V/2) erf((y - y_c)/W) sampled on 1 mm cells with W = 3.1 mm: the crossing between two
+// cells gives y_c to 1 % of a cell (the profile is odd about y_c, so the linear interpolation
+// nearly cancels) and the secant slope W to 2 % (erf bends little within half a width). A flat
+// row (no band, no crossing) gives no value.
 TEST(Accuracy, BandFitRecoversAnErfProfile) {
   const double v_half = 0.08, yc = 0.0123, w = 0.0031;
   std::vector<double> y, z{0.001, 0.004, 0.007};
@@ -33,10 +35,9 @@ TEST(Accuracy, BandFitRecoversAnErfProfile) {
   for (std::size_t k = 0; k < z.size(); ++k)
     for (double yy : y) vx.push_back(v_half * std::erf((yy - yc) / w));
   const BandFit b = fit_band(vx, y, z, v_half, 0.0045);
-  EXPECT_NEAR(b.centre, yc, 1e-9);
-  EXPECT_NEAR(b.width, w, 1e-9);
-  EXPECT_GE(b.cells, 3);
-  // A flat row (no band): fewer than 3 cells below |2 v / V| < 0.9 or all equal: no fit.
+  EXPECT_NEAR(b.centre, yc, 1e-5);
+  EXPECT_NEAR(b.width, w, 0.02 * w);
+  EXPECT_EQ(b.cells, 3);
   const BandFit none = fit_band(std::vector<double>(vx.size(), v_half), y, z, v_half, 0.004);
   EXPECT_TRUE(std::isnan(none.centre));
 }
