@@ -4,6 +4,7 @@
 #include <sqlite3.h>
 
 #include <chrono>
+#include <cmath>
 #include <ctime>
 #include <iterator>
 #include <optional>
@@ -413,6 +414,74 @@ void Catalogue::mark_stale(const std::string& id, const std::string& message) {
         .bind(2, now)
         .step();
   });
+}
+
+void Catalogue::note_attempt(const std::string& id, std::int64_t attempt, double resumed_from,
+                             const std::string& message) {
+  impl_->transaction([&] {
+    impl_->stmt(
+             "UPDATE attempts SET resumed_from = ?3, message = CASE WHEN ?4 = '' THEN message ELSE ?4 END "
+             "WHERE run_id = ?1 AND attempt = ?2")
+        .bind(1, id)
+        .bind(2, attempt)
+        .bind(3, resumed_from)
+        .bind(4, message)
+        .step();
+  });
+}
+
+void Catalogue::adopt_run_file(const std::string& id, const std::map<std::string, double>& results,
+                               const std::string& message) {
+  const std::string now = now_utc();
+  impl_->transaction([&] {
+    impl_->stmt("DELETE FROM results WHERE run_id = ?1").bind(1, id).step();
+    for (const auto& [key, value] : results)
+      impl_->stmt("INSERT INTO results(run_id, key, value) VALUES(?1, ?2, ?3)")
+          .bind(1, id)
+          .bind(2, key)
+          .bind(3, value)
+          .step();
+    impl_->stmt(
+             "UPDATE attempts SET ended = ?2, outcome = 'done', message = ?3 "
+             "WHERE run_id = ?1 AND ended IS NULL")
+        .bind(1, id)
+        .bind(2, now)
+        .bind(3, message)
+        .step();
+    const auto t = results.find("shear_time");
+    impl_->stmt(
+             "UPDATE runs SET status = 'done', failure = NULL, updated = ?2, finished = ?2, "
+             "progress = 1, phase = 'done', sim_time = coalesce(?3, sim_time) WHERE id = ?1")
+        .bind(1, id)
+        .bind(2, now)
+        .bind(3, t == results.end() ? std::nan("") : t->second)
+        .step();
+  });
+}
+
+void Catalogue::reset_run(const std::string& id, const std::string& message) {
+  const std::string now = now_utc();
+  impl_->transaction([&] {
+    impl_->stmt("DELETE FROM results WHERE run_id = ?1").bind(1, id).step();
+    impl_->stmt(
+             "UPDATE runs SET status = 'pending', failure = ?2, updated = ?3, finished = NULL, "
+             "progress = 0, phase = NULL, sim_time = 0, checkpoint_phase = NULL, "
+             "checkpoint_time = NULL WHERE id = ?1")
+        .bind(1, id)
+        .bind(2, message)
+        .bind(3, now)
+        .step();
+  });
+}
+
+std::string Catalogue::integrity_check() const {
+  std::string out;
+  Stmt s = impl_->stmt("PRAGMA integrity_check");
+  while (s.step()) {
+    if (!out.empty()) out += '\n';
+    out += s.text(0);
+  }
+  return out;
 }
 
 int Catalogue::reset_failed(const std::string& study) {

@@ -94,6 +94,21 @@ class Catalogue {
                    const std::string& message, double wall_seconds);
   // A run found "running" whose process is gone (killed): interrupted, its attempt closed.
   void mark_stale(const std::string& id, const std::string& message);
+  // What the worker of a running attempt said of where it started: the simulated time of the
+  // checkpoint it resumed from (-1: the beginning) and, when its checkpoints were damaged, which
+  // one it fell back to ("recovery: ..."; "" leaves the message as it is).
+  void note_attempt(const std::string& id, std::int64_t attempt, double resumed_from,
+                    const std::string& message);
+  // A run whose complete, verified run file was found while the catalogue did not say done (its
+  // manager was killed between the worker's rename and the record): done with these results, its
+  // open attempt closed as done with `message`. One transaction.
+  void adopt_run_file(const std::string& id, const std::map<std::string, double>& results,
+                      const std::string& message);
+  // A done run whose run file is gone or damaged, back to pending so that it is run again: its
+  // results are removed and `message` is recorded as the run's failure note until then.
+  void reset_run(const std::string& id, const std::string& message);
+  // SQLite's PRAGMA integrity_check: "ok", or its findings one per line.
+  std::string integrity_check() const;
   // Failed runs back to pending (--retry-failed).
   int reset_failed(const std::string& study);
 

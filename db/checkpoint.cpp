@@ -4,6 +4,7 @@
 
 #include <cstdint>
 #include <cstring>
+#include <filesystem>
 #include <stdexcept>
 
 #include "db/run_file.hpp"
@@ -54,10 +55,16 @@ void write_checkpoint(const std::string& path, const StateArchive& ar,
   // a group of entries is refused by RunFile ("exists and is not a group") instead of one of
   // them silently replacing the other.
   for (const auto& [name, values] : ar.entries()) f.write_table(kState + name, values, 1, {});
-  f.commit();
+  f.commit(previous_checkpoint(path));
+}
+
+std::string previous_checkpoint(const std::string& path) {
+  const std::filesystem::path p(path);
+  return (p.parent_path() / (p.stem().string() + ".prev" + p.extension().string())).string();
 }
 
 std::map<std::string, std::string> read_checkpoint_attributes(const std::string& path) {
+  verify_run_file(path);
   const auto root = read_string_attributes(path, "/");
   const auto format = root.find("format");
   if (format == root.end() || format->second != kFormat)
@@ -74,6 +81,7 @@ std::map<std::string, std::string> read_checkpoint_attributes(const std::string&
 
 StateArchive read_checkpoint(const std::string& path) {
   try {
+    verify_run_file(path);  // truncation and damage anywhere in the file, with a clear message
     const auto root = read_string_attributes(path, "/");
     const auto format = root.find("format"), sum = root.find("checksum");
     if (format == root.end() || format->second != kFormat || sum == root.end())

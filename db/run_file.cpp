@@ -3,11 +3,15 @@
 #include <H5Cpp.h>
 #include <fcntl.h>
 #include <fmt/format.h>
+#include <sys/mman.h>
+#include <sys/stat.h>
 #include <unistd.h>
 
 #include <algorithm>
 #include <cerrno>
+#include <cstdint>
 #include <cstdio>
+#include <cstdlib>
 #include <cstring>
 #include <filesystem>
 #include <map>
@@ -21,13 +25,99 @@ namespace fs = std::filesystem;
 namespace wetdem {
 namespace {
 
-// HDF5 prints its error stack to stderr by default; every message here goes through exceptions.
+// The errno behind the last failed HDF5 call, when its error stack carries one: the sec2
+// driver's "file write failed: ..., errno = 28, error message = 'No space left on device'" is deep
+// in the stack, below the C++ API's message ("H5Dwrite failed"), and the stack is cleared by the
+// next HDF5 call (the destructors run while the exception unwinds), so it is read as it fails.
+int g_h5_errno = 0;
+
+herr_t note_errno(unsigned, const H5E_error2_t* e, void*) {
+  if (g_h5_errno == 0 && e && e->desc)
+    if (const char* p = std::strstr(e->desc, "errno = ")) g_h5_errno = std::atoi(p + 8);
+  return 0;
+}
+
+// HDF5 prints its error stack to stderr by default; every message here goes through exceptions,
+// and this handler only notes the errno.
+herr_t on_h5_error(hid_t stack, void*) {
+  H5Ewalk2(stack, H5E_WALK_UPWARD, note_errno, nullptr);  // innermost first
+  return 0;
+}
+
 void quiet_hdf5() {
   static const bool once = [] {
-    H5::Exception::dontPrint();
+    H5Eset_auto2(H5E_DEFAULT, on_h5_error, nullptr);
     return true;
   }();
   (void)once;
+}
+
+// Failures that are the storage's, not the data's: the same write succeeds once they are fixed.
+bool storage_errno(int err) { return err == ENOSPC || err == EDQUOT || err == EIO || err == EFBIG; }
+
+// "FILE: WHAT: strerror", a StorageError when the storage is at fault.
+[[noreturn]] void throw_errno(const std::string& file, const std::string& what, int err) {
+  const std::string m = fmt::format("{}: {}: {}", file, what, std::strerror(err));
+  if (storage_errno(err)) throw StorageError(m, err);
+  throw std::runtime_error(m);
+}
+
+constexpr std::size_t kUserBlock = 512;  // HDF5: a power of two >= 512
+constexpr const char* kChecksumMagic = "wetdem-file-checksum 1\n";
+constexpr unsigned char kHdf5Signature[8] = {0x89, 'H', 'D', 'F', '\r', '\n', 0x1a, '\n'};
+
+constexpr off_t kReserve = 64 * 1024;
+
+// The file is to be removed: its closing flush must not fail. On a full disk it would, and HDF5
+// 1.10 would then keep the file open and loop over it when the library closes at exit. Its
+// descriptor (the sec2 driver's) is pointed at an anonymous memory file instead, which takes the
+// last metadata writes; the real file is removed by name afterwards.
+void discard_writes(hid_t file) {
+  void* handle = nullptr;
+  if (H5Fget_vfd_handle(file, H5P_DEFAULT, &handle) < 0 || handle == nullptr) return;
+  const int sink = ::memfd_create("wetdem-discarded-file", MFD_CLOEXEC);
+  if (sink < 0) return;
+  ::dup2(sink, *static_cast<int*>(handle));
+  ::close(sink);
+}
+
+// FNV-1a 64 of the bytes of `fd` from `offset` to `end` (the same hash as run ids and checkpoint
+// entries: no further dependency for a checksum that guards against accidents, not attacks).
+std::uint64_t hash_file(int fd, const std::string& file, off_t offset, off_t end) {
+  std::uint64_t h = 0xcbf29ce484222325ULL;
+  std::vector<unsigned char> buf(1 << 20);
+  while (offset < end) {
+    const auto want = static_cast<std::size_t>(std::min<off_t>(end - offset, static_cast<off_t>(buf.size())));
+    const ssize_t n = ::pread(fd, buf.data(), want, offset);
+    if (n < 0 && errno == EINTR) continue;
+    if (n < 0) throw_errno(file, "read", errno);
+    if (n == 0) break;  // shorter than it was a moment ago
+    for (ssize_t k = 0; k < n; ++k) h = (h ^ buf[static_cast<std::size_t>(k)]) * 0x100000001b3ULL;
+    offset += n;
+  }
+  return h;
+}
+
+// Writes the user block's checksum header into the closed HDF5 file and syncs it to disk.
+void write_checksum(const std::string& file) {
+  const int fd = ::open(file.c_str(), O_RDWR | O_CLOEXEC);
+  if (fd < 0) throw_errno(file, "cannot open to write its checksum", errno);
+  try {
+    struct stat st {};
+    if (::fstat(fd, &st) != 0) throw_errno(file, "fstat", errno);
+    const std::uint64_t h = hash_file(fd, file, static_cast<off_t>(kUserBlock), st.st_size);
+    std::string head = fmt::format("{}fnv1a64 {:016x}\nbytes {}\n", kChecksumMagic, h,
+                                   static_cast<long long>(st.st_size));
+    head.resize(kUserBlock, '\0');
+    if (::pwrite(fd, head.data(), head.size(), 0) != static_cast<ssize_t>(head.size()))
+      throw_errno(file, "writing its checksum", errno ? errno : EIO);
+    // The data must be on disk before the rename makes it visible under the final name.
+    if (::fsync(fd) != 0) throw_errno(file, "fsync", errno);
+  } catch (...) {
+    ::close(fd);
+    throw;
+  }
+  if (::close(fd) != 0) throw_errno(file, "close", errno);  // NFS reports some errors only here
 }
 
 // File locking where the filesystem supports it; where it does not (NFS, Lustre on many clusters)
@@ -104,7 +194,7 @@ std::string join(const std::vector<std::string>& parts, char sep) {
 
 struct RunFile::Impl {
   std::string final_path, tmp_path;
-  std::optional<H5::H5File> h5;  // engaged while open
+  std::unique_ptr<H5::H5File> h5;  // set while open
   bool open = false;
   bool committed = false;
 
@@ -119,7 +209,7 @@ struct RunFile::Impl {
         if (h5->childObjType(p) != H5O_TYPE_GROUP)
           throw std::runtime_error(fmt::format("{}: {} exists and is not a group", tmp_path, p));
       } else {
-        h5->createGroup(p);
+        h5->createGroup(p).close();
       }
     }
   }
@@ -134,27 +224,34 @@ struct RunFile::Impl {
   template <class F>
   void with_object(const std::string& object_path, F&& fn) {
     const std::string norm = normalize(object_path);
+    // Objects are closed explicitly: a failing close (a flush on a full disk) then throws, where
+    // the C++ API's destructors would only print it and carry on.
     if (norm == "/") {
       H5::Group g = h5->openGroup("/");
       fn(static_cast<H5::H5Object&>(g));
+      g.close();
       return;
     }
     if (!path_exists(h5->getId(), norm)) ensure_group(norm);
     if (h5->childObjType(norm) == H5O_TYPE_DATASET) {
       H5::DataSet d = h5->openDataSet(norm);
       fn(static_cast<H5::H5Object&>(d));
+      d.close();
     } else {
       H5::Group g = h5->openGroup(norm);
       fn(static_cast<H5::H5Object&>(g));
+      g.close();
     }
   }
 
   template <class F>
   void guarded(const std::string& what, F&& fn) {
     require_open(what.c_str());
+    g_h5_errno = 0;
     try {
       fn();
     } catch (const H5::Exception& e) {
+      if (storage_errno(g_h5_errno)) throw_errno(tmp_path, what, g_h5_errno);
       throw std::runtime_error(fmt::format("{}: {}: {}", tmp_path, what, h5_message(e)));
     }
   }
@@ -170,6 +267,7 @@ struct RunFile::Impl {
           a.write(mem_type, *text);
         else
           a.write(mem_type, value);
+        a.close();
       });
     });
   }
@@ -187,9 +285,16 @@ RunFile& RunFile::operator=(RunFile&& o) noexcept {
 
 RunFile::~RunFile() {
   if (!impl_ || impl_->committed) return;
-  try {
-    if (impl_->open) impl_->h5->close();
-  } catch (...) {
+  if (impl_->open) {
+    discard_writes(impl_->h5->getId());
+    try {
+      impl_->h5->close();
+    } catch (...) {
+      // HDF5 1.10 crashes when a file whose close failed is closed again (by ~H5File): the
+      // object is let go instead. Its memory is lost; the library retries at exit, into the
+      // memory file.
+      (void)impl_->h5.release();
+    }
   }
   std::error_code ec;
   fs::remove(impl_->tmp_path, ec);
@@ -202,17 +307,27 @@ RunFile RunFile::create(const std::string& final_path) {
   impl->tmp_path = final_path + ".tmp";
   // Probe with plain stdio first: HDF5's own message would not say why (no directory, no
   // permission).
-  if (std::FILE* probe = std::fopen(impl->tmp_path.c_str(), "wb")) {
-    std::fclose(probe);
-  } else {
-    throw std::runtime_error(
-        fmt::format("{}: cannot create file: {}", impl->tmp_path, std::strerror(errno)));
+  const int probe = ::open(impl->tmp_path.c_str(), O_WRONLY | O_CREAT | O_TRUNC | O_CLOEXEC, 0644);
+  if (probe < 0) throw_errno(impl->tmp_path, "cannot create file", errno);
+  // Room for the superblock and the first metadata, reserved here because HDF5 1.10, when its
+  // H5Fcreate cannot write them, keeps a half-made file that it cannot close ("infinite loop
+  // closing library" at exit). H5F_ACC_TRUNC below releases the reservation at once.
+  const int reserved = ::posix_fallocate(probe, 0, kReserve);
+  ::close(probe);
+  if (storage_errno(reserved)) {
+    std::error_code ec;
+    fs::remove(impl->tmp_path, ec);
+    throw_errno(impl->tmp_path, "cannot create file", reserved);
   }
+  g_h5_errno = 0;
   try {
-    impl->h5.emplace(impl->tmp_path, H5F_ACC_TRUNC, H5::FileCreatPropList::DEFAULT, access_props());
+    H5::FileCreatPropList fcpl;
+    fcpl.setUserblock(kUserBlock);  // the checksum's place, written by commit()
+    impl->h5 = std::make_unique<H5::H5File>(impl->tmp_path, H5F_ACC_TRUNC, fcpl, access_props());
   } catch (const H5::Exception& e) {
     std::error_code ec;
     fs::remove(impl->tmp_path, ec);
+    if (storage_errno(g_h5_errno)) throw_errno(impl->tmp_path, "cannot create HDF5 file", g_h5_errno);
     throw std::runtime_error(
         fmt::format("{}: cannot create HDF5 file: {}", impl->tmp_path, h5_message(e)));
   }
@@ -231,6 +346,7 @@ void RunFile::write_text(const std::string& path, const std::string& text) {
     const H5::StrType t = vlen_utf8();
     H5::DataSet ds = impl_->h5->createDataSet(norm, t, H5::DataSpace(H5S_SCALAR));
     ds.write(text, t);
+    ds.close();
   });
 }
 
@@ -280,32 +396,45 @@ void RunFile::write_table(const std::string& path, const std::vector<double>& ro
       if (H5Zfilter_avail(H5Z_FILTER_SHUFFLE) > 0) props.setShuffle();
       if (H5Zfilter_avail(H5Z_FILTER_DEFLATE) > 0) props.setDeflate(4);
     }
-    H5::DataSet ds = impl_->h5->createDataSet(norm, H5::PredType::IEEE_F64LE, space, props);
+    // No chunk cache: each chunk is written by write() itself, so that a write the storage
+    // refuses fails there and leaves no dirty chunk behind (HDF5 1.10 cannot then close the
+    // dataset, nor the file, and crashes trying).
+    H5::DSetAccPropList access;
+    access.setChunkCache(0, 0, 1.0);
+    H5::DataSet ds = impl_->h5->createDataSet(norm, H5::PredType::IEEE_F64LE, space, props, access);
     if (!rows.empty()) ds.write(rows.data(), H5::PredType::NATIVE_DOUBLE);
     if (!columns.empty()) {
       const H5::StrType t = vlen_utf8();
       H5::Attribute a = ds.createAttribute("columns", t, H5::DataSpace(H5S_SCALAR));
       a.write(t, join(columns, ','));
+      a.close();
     }
+    // The chunk cache is written out here: a full disk shows as a failing close, which the
+    // destructor would only print (the file would then hold zeros where the data should be).
+    ds.close();
   });
 }
 
-void RunFile::commit() {
+void RunFile::commit(const std::string& keep_previous) {
   Impl& m = *impl_;
   m.guarded("commit", [&] {
-    m.h5->flush(H5F_SCOPE_GLOBAL);
-    m.h5->close();
+    m.h5->flush(H5F_SCOPE_GLOBAL);  // on failure the destructor closes it, into the memory file
+    try {
+      m.h5->close();
+    } catch (...) {
+      (void)m.h5.release();  // never closed twice (see ~RunFile)
+      m.open = false;
+      throw;
+    }
   });
   m.open = false;
-  // The data must be on disk before the rename makes it visible under the final name.
-  if (int fd = ::open(m.tmp_path.c_str(), O_RDONLY); fd >= 0) {
-    const int rc = ::fsync(fd);
-    const int err = errno;
-    ::close(fd);
-    if (rc != 0)
-      throw std::runtime_error(fmt::format("{}: fsync: {}", m.tmp_path, std::strerror(err)));
-  }
+  write_checksum(m.tmp_path);  // and fsync: on disk before the rename makes it visible
   std::error_code ec;
+  if (!keep_previous.empty() && fs::exists(m.final_path, ec)) {
+    fs::rename(m.final_path, keep_previous, ec);
+    if (ec)
+      throw_errno(m.final_path, fmt::format("cannot rename it to {}", keep_previous), ec.value());
+  }
   fs::rename(m.tmp_path, m.final_path, ec);
   if (ec)
     throw std::runtime_error(
@@ -338,6 +467,60 @@ H5::H5File open_for_reading(const std::string& file) {
     throw std::runtime_error(fmt::format("{}: cannot open: {}", file, h5_message(e)));
   }
 }
+
+}  // namespace
+
+bool verify_run_file(const std::string& file) {
+  quiet_hdf5();
+  std::error_code ec;
+  if (!fs::exists(file, ec)) throw std::runtime_error(fmt::format("{}: no such file", file));
+  if (fs::is_directory(file, ec))
+    throw std::runtime_error(fmt::format("{}: is a directory, not a run file", file));
+  const int fd = ::open(file.c_str(), O_RDONLY | O_CLOEXEC);
+  if (fd < 0) throw std::runtime_error(fmt::format("{}: cannot open: {}", file, std::strerror(errno)));
+  struct Closer {
+    int fd;
+    ~Closer() { ::close(fd); }
+  } closer{fd};
+  struct stat st {};
+  if (::fstat(fd, &st) != 0) throw std::runtime_error(fmt::format("{}: fstat: {}", file, std::strerror(errno)));
+  if (st.st_size == 0) throw std::runtime_error(fmt::format("{}: empty (0 bytes): truncated", file));
+  char head[kUserBlock] = {};
+  const ssize_t n = ::pread(fd, head, sizeof head, 0);
+  if (n < 0) throw std::runtime_error(fmt::format("{}: read: {}", file, std::strerror(errno)));
+  if (n >= 8 && std::memcmp(head, kHdf5Signature, 8) == 0) {
+    // Written before run files carried a checksum: HDF5's own checks (superblock, end of file)
+    // are all there is.
+    H5::H5File f = open_for_reading(file);
+    return false;
+  }
+  const std::size_t magic = std::strlen(kChecksumMagic);
+  unsigned long long expected_size = 0;
+  char hex[17] = {};
+  if (static_cast<std::size_t>(n) < magic || std::memcmp(head, kChecksumMagic, magic) != 0 ||
+      std::sscanf(head + magic, "fnv1a64 %16[0-9a-f]\nbytes %llu\n", hex, &expected_size) != 2) {
+    // A checksummed file whose header is gone, or no run file at all.
+    try {
+      if (H5::H5File::isHdf5(file))
+        throw std::runtime_error(fmt::format("{}: damaged: its checksum header is unreadable", file));
+    } catch (const H5::Exception&) {
+    }
+    throw std::runtime_error(fmt::format("{}: not an HDF5 file (nor a wetdem checksum header)", file));
+  }
+  const auto size = static_cast<unsigned long long>(st.st_size);
+  if (size < expected_size)
+    throw std::runtime_error(fmt::format("{}: truncated: {} of the {} bytes written", file, size, expected_size));
+  if (size > expected_size)
+    throw std::runtime_error(fmt::format("{}: damaged: {} bytes, {} written", file, size, expected_size));
+  const std::uint64_t h = hash_file(fd, file, static_cast<off_t>(kUserBlock), st.st_size);
+  if (fmt::format("{:016x}", h) != hex)
+    throw std::runtime_error(fmt::format(
+        "{}: damaged: its bytes do not match the checksum written with them (fnv1a64 {:016x}, "
+        "written {})", file, h, hex));
+  return true;
+}
+
+namespace {
 
 herr_t collect_dataset(hid_t, const char* name, const H5O_info_t* info, void* data) {
   if (info->type == H5O_TYPE_DATASET)
@@ -518,6 +701,23 @@ std::vector<double> read_table(const std::string& file, const std::string& datas
     std::vector<double> rows(static_cast<std::size_t>(dims[0] * dims[1]));
     if (!rows.empty()) ds.read(rows.data(), H5::PredType::NATIVE_DOUBLE);
     return rows;
+  } catch (const H5::Exception& e) {
+    throw std::runtime_error(fmt::format("{}: {}: {}", file, norm, h5_message(e)));
+  }
+}
+
+std::string read_text(const std::string& file, const std::string& dataset) {
+  H5::H5File f = open_for_reading(file);
+  const std::string norm = normalize(dataset);
+  try {
+    if (!path_exists(f.getId(), norm))
+      throw std::runtime_error(fmt::format("{}: no dataset {}", file, norm));
+    H5::DataSet ds = f.openDataSet(norm);
+    if (ds.getTypeClass() != H5T_STRING || ds.getSpace().getSimpleExtentNdims() != 0)
+      throw std::runtime_error(fmt::format("{}: {} is not a text", file, norm));
+    std::string s;
+    ds.read(s, ds.getStrType(), ds.getSpace(), ds.getSpace());
+    return s;
   } catch (const H5::Exception& e) {
     throw std::runtime_error(fmt::format("{}: {}: {}", file, norm, h5_message(e)));
   }

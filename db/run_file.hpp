@@ -5,24 +5,42 @@
 // Layout written by `wetdem run` (cli/run_command.cpp):
 //   /scene/text          the scene as run (TOML, --set overrides applied)
 //   /scene/derived       attributes: stability bound, t_c_min, dt, steps, damping per material
-//   /provenance          attributes: version, git commit, seed, threads, host, times, command line
+//   /provenance          attributes: version, git commit, seed, run id, threads, host, times,
+//                        command line
 //   /stats               attributes: wall time, throughput
 //   /trace/<id>          N x 16 table t,x,y,z,vx,vy,vz,wx,wy,wz,fx,fy,fz,tx,ty,tz
 // A table carries its column names as the string attribute `columns` ("t,x,y,...").
+//
+// Every file (run files and checkpoints, db/checkpoint.hpp) starts with a 512-byte HDF5 user
+// block that HDF5 itself ignores and any HDF5 reader skips. commit() writes into it, after the
+// HDF5 data, the checksum of the rest of the file:
+//   "wetdem-file-checksum 1\nfnv1a64 <16 hex digits>\nbytes <file size>\n", zero padded
+// so that a file truncated or damaged on disk after it was written is told from a good one
+// (verify_run_file), which HDF5 alone does not do for raw data.
 #include <concepts>
 #include <cstdint>
 #include <iosfwd>
 #include <map>
 #include <memory>
+#include <stdexcept>
 #include <string>
 #include <vector>
 
 namespace wetdem {
 
+// A write that failed because of the storage, not of what was written: no space left, a quota,
+// an I/O error (`error` is the errno). Once that is fixed the same write succeeds, so a run that
+// stops on one can be resumed. what() names the file and says why ("No space left on device").
+struct StorageError : std::runtime_error {
+  StorageError(const std::string& what, int err) : std::runtime_error(what), error(err) {}
+  int error;
+};
+
 class RunFile {
  public:
   // Opens `final_path + ".tmp"` for writing (truncating a leftover one). Throws
-  // std::runtime_error naming the file when it cannot be created.
+  // std::runtime_error naming the file when it cannot be created (StorageError when the storage
+  // is at fault; so do the writes below).
   static RunFile create(const std::string& final_path);
 
   RunFile(RunFile&&) noexcept;
@@ -55,9 +73,12 @@ class RunFile {
   void write_table(const std::string& path, const std::vector<double>& rows, std::size_t n_cols,
                    const std::vector<std::string>& columns);
 
-  // Flushes, closes, syncs and renames the temporary file to the final path (atomic; an existing
-  // file there is replaced). No writes are possible afterwards.
-  void commit();
+  // Flushes, closes, writes the checksum, syncs and renames the temporary file to the final path
+  // (atomic; an existing file there is replaced). With `keep_previous`, an existing file at the
+  // final path is first renamed to keep_previous (replacing what was there), so that the last
+  // good file survives until the new one is in place: a crash between the two renames leaves
+  // the final path empty and the previous file intact. No writes are possible afterwards.
+  void commit(const std::string& keep_previous = {});
 
   const std::string& final_path() const;
   const std::string& tmp_path() const;
@@ -71,6 +92,12 @@ class RunFile {
 
 // Reading side. Errors (missing or unreadable file, missing dataset) throw std::runtime_error
 // with a one-line message naming the file and the dataset.
+
+// Checks a file written by RunFile against the checksum in its user block. Throws
+// std::runtime_error with one line naming the file when it is missing, truncated, longer than
+// written, not HDF5 or damaged (checksum mismatch). Returns false, without error, for an HDF5
+// file written without a checksum (by a wetdem before them), true when it verifies.
+bool verify_run_file(const std::string& file);
 
 // All datasets of the file, as absolute paths ("/scene/text"), sorted.
 std::vector<std::string> list_datasets(const std::string& file);
@@ -87,6 +114,9 @@ double read_attribute(const std::string& file, const std::string& object, const 
 // throws naming file and object if the object is absent.
 std::map<std::string, std::string> read_string_attributes(const std::string& file,
                                                           const std::string& object);
+
+// A scalar string dataset (write_text) as written.
+std::string read_text(const std::string& file, const std::string& dataset);
 
 // A 2-D double dataset as row-major values; n_cols receives its number of columns.
 std::vector<double> read_table(const std::string& file, const std::string& dataset,

@@ -23,6 +23,7 @@ add_executable(wetdem_unit_tests
   unit/test_slurm.cpp
   unit/test_analysis.cpp
   unit/test_accuracy.cpp
+  unit/test_storage.cpp
 )
 target_link_libraries(wetdem_unit_tests PRIVATE wetdem_engine wetdem_db wetdem_reports wetdem_study
   GTest::gtest_main wetdem_warnings)

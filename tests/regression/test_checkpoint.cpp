@@ -429,7 +429,8 @@ TEST_F(CheckpointTest, BadNamesAndBadFilesAreRefused) {
   fs::copy_file(path("good.h5"), path("truncated.h5"));
   fs::resize_file(path("truncated.h5"), size / 2);
   refused(path("truncated.h5"), "truncated.h5");
-  // One value changed on disk behind HDF5's back: only the checksum notices.
+  // One value changed on disk behind HDF5's back: only the checksums notice (the file's, in its
+  // user block, before the entries').
   fs::copy_file(path("good.h5"), path("damaged.h5"));
   {
     const hid_t f = H5Fopen(path("damaged.h5").c_str(), H5F_ACC_RDWR, H5P_DEFAULT);
@@ -441,5 +442,5 @@ TEST_F(CheckpointTest, BadNamesAndBadFilesAreRefused) {
     H5Dclose(d);
     H5Fclose(f);
   }
-  refused(path("damaged.h5"), "damaged checkpoint");
+  refused(path("damaged.h5"), "damaged: its bytes do not match the checksum");
 }
