@@ -16,6 +16,9 @@ inline constexpr int kExitOk = 0;
 inline constexpr int kExitError = 1;
 inline constexpr int kExitBadInput = 2;
 inline constexpr int kExitInterrupted = 130;
+// A write failed for want of space or by an I/O error (db/run_file.hpp StorageError): nothing was
+// replaced, the last good checkpoint is kept, and the same command resumes once it is fixed.
+inline constexpr int kExitStorage = 75;  // EX_TEMPFAIL of sysexits.h
 
 struct RunOptions {
   std::string scene;
@@ -98,6 +101,7 @@ struct StudyOptions {
   bool retry_failed = false;
   bool quiet = false;
   std::string out;  // report: the HTML file (default DIR/report/report.html)
+  bool repair = false;  // check: mend what can be mended (study/check.hpp)
 };
 
 // `wetdem study`: cli/study_command.cpp.

@@ -2,6 +2,7 @@
 // Nothing is created before the scene has been accepted, and DIR/run.h5 appears only complete
 // (db/run_file.hpp writes DIR/run.h5.tmp and renames it at the end).
 #include <fmt/format.h>
+#include <fmt/ranges.h>
 #include <unistd.h>
 
 #include <CLI/CLI.hpp>
@@ -233,7 +234,7 @@ CLI::App* add_run_command(CLI::App& app, RunOptions& o) {
       "The scene is checked completely before anything runs: on bad input (an unknown key, a "
       "value out of range, a time step above the stability bound, a bad --set) wetdem prints one "
       "line 'file:line:column: key: what was expected' and exits with 2 without creating DIR.\n"
-      "Exit codes: 0 done, 1 runtime error (no run.h5 written), 2 bad input, 130 interrupted (a checkpoint is written first unless --checkpoint-every 0).");
+      "Exit codes: 0 done, 1 runtime error (no run.h5 written), 2 bad input, 130 interrupted (a checkpoint is written first unless --checkpoint-every 0), 75 storage fault (no space left, I/O error: nothing replaced, the last good checkpoint kept; --resume continues).");
   run->add_option("scene", o.scene,
                   "Scene file (TOML): simulation, materials, particles, walls, traces")
       ->required()
@@ -337,24 +338,57 @@ int run_command(const RunOptions& o) {
     RunFile rf = RunFile::create(out_file);
 
     // A checkpoint of this scene at this thread count continues the run bit for bit; any other
-    // one is ignored (and replaced by this run's first checkpoint).
+    // one is ignored (and replaced by this run's first checkpoint). A checkpoint that does not
+    // verify (truncated, damaged) is set aside as <name>.damaged and the one before it
+    // (checkpoint.prev.h5) is tried; with none good the run restarts. What happened is said on
+    // stderr with the run id and, for the study manager, as a "recovery" status line.
     std::optional<StateArchive> resume;
-    if (o.resume && fs::exists(ckpt_file)) {
-      try {
-        StateArchive ar = read_checkpoint(ckpt_file);
-        if (ar.string("run/scene_text") != scene.text)
-          std::fprintf(stderr, "wetdem: %s holds another scene: starting from the beginning\n",
-                       ckpt_file.c_str());
-        else if (static_cast<int>(ar.scalar("run/threads")) != o.threads)
-          std::fprintf(stderr,
-                       "wetdem: %s was written with %d threads, not %d (results would differ): "
-                       "starting from the beginning\n",
-                       ckpt_file.c_str(), static_cast<int>(ar.scalar("run/threads")), o.threads);
-        else
-          resume = std::move(ar);
-      } catch (const std::exception& e) {
-        std::fprintf(stderr, "wetdem: %s: unreadable (%s): starting from the beginning\n",
-                     ckpt_file.c_str(), e.what());
+    std::string recovery;  // "" when the newest checkpoint was used or there was none
+    const std::string id = o.expect_id.empty() ? run_id(scene) : o.expect_id;
+    if (o.resume) {
+      std::vector<std::string> damaged;
+      for (const std::string& file : {ckpt_file, previous_checkpoint(ckpt_file)}) {
+        const std::string name = fs::path(file).filename().string();
+        if (!fs::exists(file)) {
+          if (file == ckpt_file && fs::exists(previous_checkpoint(ckpt_file)))
+            damaged.push_back(name + " missing (its write was cut short)");
+          continue;
+        }
+        try {
+          StateArchive ar = read_checkpoint(file);
+          if (ar.string("run/scene_text") != scene.text) {
+            std::fprintf(stderr, "wetdem: %s holds another scene: not resumed from\n", file.c_str());
+          } else if (static_cast<int>(ar.scalar("run/threads")) != o.threads) {
+            std::fprintf(stderr,
+                         "wetdem: %s was written with %d threads, not %d (results would differ): "
+                         "not resumed from\n",
+                         file.c_str(), static_cast<int>(ar.scalar("run/threads")), o.threads);
+          } else {
+            resume = std::move(ar);
+            if (!damaged.empty())
+              recovery = fmt::format("{}; resumed from {} ({} t = {:.6g} s)", fmt::join(damaged, "; "), name,
+                                     resume->scalar("run/phase") == 0 ? "deposition" : "shear",
+                                     resume->scalar("system/time"));
+            break;
+          }
+        } catch (const std::exception& e) {
+          std::string why = e.what();
+          if (why.rfind(file + ": ", 0) == 0) why = why.substr(file.size() + 2);
+          std::error_code ec;
+          fs::rename(file, file + ".damaged", ec);
+          damaged.push_back(fmt::format("{} does not verify ({}){}", name, why,
+                                        ec ? "" : ", set aside as " + name + ".damaged"));
+        }
+      }
+      if (!resume && !damaged.empty())
+        recovery = fmt::format("{}; restarted from the beginning", fmt::join(damaged, "; "));
+      if (!recovery.empty()) {
+        std::fprintf(stderr, "wetdem: run %s: %s\n", id.c_str(), recovery.c_str());
+        if (o.status_lines) {
+          std::printf("recovery resumed_from=%.17g message=recovery: %s\n",
+                      resume ? resume->scalar("system/time") : -1.0, recovery.c_str());
+          std::fflush(stdout);
+        }
       }
     }
     const int resume_phase = resume ? static_cast<int>(resume->scalar("run/phase")) : -1;
@@ -680,6 +714,7 @@ int run_command(const RunOptions& o) {
     rf.set_attribute(prov, "wetdem_version", kVersion);
     rf.set_attribute(prov, "git_commit", kGitCommit);
     rf.set_attribute(prov, "seed", static_cast<std::int64_t>(scene.seed));
+    rf.set_attribute(prov, "run_id", id);  // study check: the file is this run's
     rf.set_attribute(prov, "threads", sys->threads());
     rf.set_attribute(prov, "host", host_name());
     rf.set_attribute(prov, "start_time", first_start);
@@ -807,9 +842,10 @@ int run_command(const RunOptions& o) {
       rf.set_attribute(path, "every", t.every);
     }
     rf.commit();
-    // The run is complete: its checkpoint is of no further use.
+    // The run is complete: its checkpoints are of no further use.
     std::error_code rm_ec;
     fs::remove(ckpt_file, rm_ec);
+    fs::remove(previous_checkpoint(ckpt_file), rm_ec);
     if (!snapshots.frames.empty()) {
       // Written after the run file it describes, under a temporary name and renamed.
       const fs::path x = fs::path(o.out) / "run.xdmf";
@@ -834,6 +870,17 @@ int run_command(const RunOptions& o) {
   } catch (const Interrupted& e) {
     std::fprintf(stderr, "wetdem: %s\n", e.what());
     return kExitInterrupted;
+  } catch (const StorageError& e) {
+    // The temporary file is gone (RunFile), nothing was replaced: the last good checkpoint stays.
+    std::fprintf(stderr,
+                 "wetdem: run %s: storage fault: %s; stopped without writing %s (the last good "
+                 "checkpoint is kept; --resume continues once it is fixed)\n",
+                 run_id(scene).c_str(), e.what(), out_file.c_str());
+    if (o.status_lines) {  // the study manager learns it even when the log cannot be written
+      std::printf("storage message=%s\n", e.what());
+      std::fflush(stdout);
+    }
+    return kExitStorage;
   } catch (const std::exception& e) {
     std::fprintf(stderr, "wetdem: error: %s\n", e.what());
     return kExitError;
