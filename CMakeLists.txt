@@ -90,6 +90,7 @@ add_library(wetdem_study STATIC
   study/slurm.cpp
   study/analysis.cpp
   study/accuracy.cpp
+  study/check.cpp
 )
 target_include_directories(wetdem_study PUBLIC ${CMAKE_SOURCE_DIR})
 target_link_libraries(wetdem_study PUBLIC wetdem_engine wetdem_db fmt::fmt tomlplusplus::tomlplusplus

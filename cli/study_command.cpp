@@ -13,6 +13,7 @@
 #include "cli/commands.hpp"
 #include "db/catalogue.hpp"
 #include "reports/report.hpp"
+#include "study/check.hpp"
 #include "study/scheduler.hpp"
 #include "study/slurm.hpp"
 #include "study/study_file.hpp"
@@ -102,6 +103,9 @@ int status(const StudyOptions& o) {
       if (!r.slurm_job.empty() && st != "done")
         note += fmt::format("{}Slurm {}{}", note.empty() ? "" : "; ", r.slurm_job,
                             queued.empty() ? "" : " " + queued);
+      // A fallback to an older checkpoint, a storage fault (study/check.hpp).
+      if (const std::string fault = storage_note(cat.attempts(r.id), st); !fault.empty())
+        note += (note.empty() ? "" : "; ") + fault;
       ++count[st];
       std::printf("%-16s %9.4f %9.5g %7.5g %7.4g %-12s %-11s %6.1f %10.4g %8lld %8.1f  %s\n", r.id.c_str(), r.bond,
                   r.gamma, r.rho_p, r.v_shear, st.c_str(), r.phase.empty() ? "-" : r.phase.c_str(),
@@ -194,6 +198,21 @@ int results(const StudyOptions& o) {
   }
   std::cout.flush();
   return kExitOk;
+}
+
+// `study check`: study/check.hpp. Exit 0 clean (info lines only), 1 drift found, 2 misuse.
+int check(const StudyOptions& o) {
+  if (!fs::exists(catalogue_path(o.dir))) {
+    std::fprintf(stderr, "wetdem: %s: no study catalogue (catalogue.sqlite) here\n", o.dir.c_str());
+    return kExitBadInput;
+  }
+  const CheckReport rep = check_study(o.dir, o.repair);
+  for (const CheckFinding& f : rep.findings) std::printf("%s: %s\n", f.kind.c_str(), f.text.c_str());
+  std::printf("study check %s: %d run(s), %d problem(s)%s\n", o.dir.c_str(), rep.runs, rep.drift,
+              o.repair ? fmt::format(", {} repaired", rep.repaired).c_str()
+                       : (rep.drift ? " (--repair mends what it can)" : ""));
+  std::fflush(stdout);
+  return rep.drift > 0 ? kExitError : kExitOk;
 }
 
 // `study report`: reports/report.hpp.
@@ -352,6 +371,10 @@ CLI::App* add_study_command(CLI::App& app, StudyOptions& o) {
       ->expected(1)
       ->allow_extra_args(false)
       ->type_name("PATH=VALUE");
+  r->footer(
+      "Exit codes: 0 every run done, 1 some failed, 2 bad input, 75 stopped by a storage fault (no "
+      "space left, an I/O error: the runs keep their last good checkpoints; run it again to resume), "
+      "130 stopped by a signal.");
   r->callback([&o] { o.action = "run"; });
 
   CLI::App* s = study->add_subcommand("status", "Each run's state and progress");
@@ -372,6 +395,19 @@ CLI::App* add_study_command(CLI::App& app, StudyOptions& o) {
   rep->add_option("--study", o.study, "Only this study of the directory")->type_name("NAME");
   rep->callback([&o] { o.action = "report"; });
 
+  CLI::App* chk = study->add_subcommand(
+      "check", "Verify the catalogue against the run files and report any drift, one line each");
+  chk->add_option("dir", o.dir, "Study directory")->required()->type_name("DIR");
+  chk->add_flag("--repair", o.repair,
+                "Mend what can be mended: a done run with a missing or broken run.h5 back to pending "
+                "(the file renamed to run.h5.damaged), a complete run.h5 of a run not done recorded, "
+                "damaged checkpoints set aside; deletes nothing and prints each repair");
+  chk->footer(
+      "Lines: 'drift: ...' (catalogue and files disagree), 'info: ...' (harmless: stale locks, "
+      "leftover temporary files), 'repaired: ...'. Exit codes: 0 no drift, 1 drift found (also when "
+      "repaired: check again), 2 not a study directory.");
+  chk->callback([&o] { o.action = "check"; });
+
   add_batch_commands(*study, o);
   return study;
 }
@@ -382,6 +418,7 @@ int study_command(const StudyOptions& o) {
     if (o.action == "status") return status(o);
     if (o.action == "results") return results(o);
     if (o.action == "report") return report(o);
+    if (o.action == "check") return check(o);
     if (o.action == "submit") return submit(o);
     if (o.action == "worker") return worker(o);
     if (o.action == "collect") return collect(o);

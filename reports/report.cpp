@@ -127,6 +127,7 @@ RunData load_run(const std::string& dir, const CatalogueRun& r, const Catalogue&
     return d;
   }
   try {
+    verify_run_file(d.file);  // a truncated or damaged run file is reported, not plotted
     const std::vector<std::string> ds = list_datasets(d.file);
     auto has = [&](const std::string& name) {
       return std::binary_search(ds.begin(), ds.end(), name);

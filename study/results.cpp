@@ -27,6 +27,7 @@ std::optional<double> attribute(const std::string& file, const std::string& obje
 }  // namespace
 
 std::map<std::string, double> read_run_results(const std::string& file) {
+  verify_run_file(file);  // a truncated or damaged file is an error, not a source of numbers
   std::map<std::string, double> r;
   const std::vector<std::string> datasets = list_datasets(file);
   auto has = [&](const std::string& d) {

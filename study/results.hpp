@@ -14,7 +14,8 @@
 //   deposition_time, deposition_settled, stationary_stop (1: stopped by stop_when_stationary),
 //   stationary_time
 //
-// A result the run does not have (no series, no fields) is absent, never zero.
+// A result the run does not have (no series, no fields) is absent, never zero. A run file that
+// does not verify (db/run_file.hpp verify_run_file: truncated, damaged) throws, naming it.
 #include <map>
 #include <string>
 
