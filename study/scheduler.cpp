@@ -24,6 +24,8 @@
 #include <thread>
 
 #include "db/catalogue.hpp"
+#include "db/checkpoint.hpp"
+#include "study/check.hpp"
 #include "study/results.hpp"
 #include "study/slurm.hpp"
 #include "wetdem/version.hpp"
@@ -53,6 +55,8 @@ struct Worker {
   int out_fd = -1;   // the worker's stdout (status lines)
   int lock_fd = -1;  // the run's lock, held while the worker runs
   std::string buffer;
+  std::string recovery;  // "recovery: ..." when its checkpoints were damaged
+  std::string storage;   // the storage fault it stopped on (also when its log is unwritable)
   std::string phase = "starting";
   double t = 0, fraction = 0;
   std::chrono::steady_clock::time_point started, last_update;
@@ -256,6 +260,30 @@ int run_campaign(const CampaignOptions& o) {
   std::map<std::string, bool> skipped;  // runs held by another manager (not waited for)
   int failed_now = 0;
   const auto t_start = std::chrono::steady_clock::now();
+  // A run that could not write its files for want of space (or an I/O error), or a catalogue
+  // that could not be written: no new run is started, the running ones are stopped after their
+  // checkpoints, and the campaign exits with 75. Running it again resumes.
+  std::string storage_fault;  // the first fault, then the catalogue writes that failed after it
+  bool catalogue_failed = false;
+  auto fault = [&](const std::string& what) {
+    const bool catalogue = what.rfind("cannot record", 0) == 0;
+    if (!storage_fault.empty() && (!catalogue || catalogue_failed)) return;
+    catalogue_failed = catalogue_failed || catalogue;
+    storage_fault += (storage_fault.empty() ? "" : "; then ") + what;
+    display.message(fmt::format("wetdem study: {}; stopping the campaign (the runs keep their last good "
+                                "checkpoints)", what));
+  };
+  // A catalogue write that may fail on a full disk: the transaction is rolled back, the campaign
+  // stops, and the state it would have recorded is found again by the next manager.
+  auto record = [&](const std::string& what, const auto& write) {
+    try {
+      write();
+      return true;
+    } catch (const std::exception& e) {
+      fault(fmt::format("cannot record {} in the catalogue: {}", what, e.what()));
+      return false;
+    }
+  };
 
   // A run another manager held when we looked may become ours later (that manager died): the
   // queue is re-read from the catalogue whenever a slot is free.
@@ -286,8 +314,31 @@ int run_campaign(const CampaignOptions& o) {
         ::close(fd);
         continue;
       }
-      if (now->status == "running")  // its manager is gone: killed without a chance to record it
-        cat.mark_stale(r.id, "the process running it disappeared (killed); resumed from its checkpoint");
+      // Its worker renamed a complete run file into place, but its manager was killed before
+      // recording it: recorded now, not run again.
+      const fs::path h5 = run_dir(dir, r.id) / "run.h5";
+      if (fs::exists(h5)) {
+        const std::string problem = run_file_problem(h5.string(), *now);
+        if (problem.empty()) {
+          const auto res = read_run_results(h5.string());
+          if (record(fmt::format("run {} as done", r.id), [&] {
+                cat.adopt_run_file(r.id, res, "its run file was complete when its manager was killed: "
+                                              "recorded, not run again");
+              }))
+            display.message(fmt::format("wetdem study: run {} was complete (run.h5): recorded as done", r.id));
+          ::close(fd);
+          if (!storage_fault.empty()) return std::nullopt;
+          continue;
+        }
+        display.message(fmt::format("wetdem study: run {}: {}: running it again", r.id, problem));
+      }
+      if (now->status == "running" &&  // its manager is gone: killed without a chance to record it
+          !record(fmt::format("run {} as interrupted", r.id), [&] {
+            cat.mark_stale(r.id, "the process running it disappeared (killed); resumed from its checkpoint");
+          })) {
+        ::close(fd);
+        return std::nullopt;
+      }
       skipped.erase(r.id);
       return std::make_pair(*cat.run(r.id), fd);
     }
@@ -296,7 +347,8 @@ int run_campaign(const CampaignOptions& o) {
 
   auto launch = [&](const CatalogueRun& r, int lock_fd) {
     const fs::path rd = run_dir(dir, r.id);
-    const bool has_ckpt = fs::exists(rd / "checkpoint.h5");
+    const bool has_ckpt = fs::exists(rd / "checkpoint.h5") ||
+                          fs::exists(previous_checkpoint((rd / "checkpoint.h5").string()));
     Worker w;
     w.id = r.id;
     w.lock_fd = lock_fd;
@@ -306,8 +358,17 @@ int run_campaign(const CampaignOptions& o) {
     w.pid = pid;
     w.out_fd = child.out_fd;
     w.started = w.last_update = std::chrono::steady_clock::now();
-    w.attempt = cat.begin_attempt(r.id, host, pid, threads, has_ckpt ? r.checkpoint_time : -1.0,
-                                  kVersion, kGitCommit);
+    if (!record(fmt::format("the start of run {}", r.id), [&] {
+          w.attempt = cat.begin_attempt(r.id, host, pid, threads, has_ckpt ? r.checkpoint_time : -1.0,
+                                        kVersion, kGitCommit);
+        })) {
+      // Unrecorded, it must not run: it has computed nothing yet.
+      kill(pid, SIGKILL);
+      waitpid(pid, nullptr, 0);
+      ::close(w.out_fd);
+      ::close(lock_fd);
+      return;
+    }
     if (has_ckpt)
       display.message(fmt::format("wetdem study: {} resumes from its checkpoint ({} t = {:.4g} s)", r.id,
                                   r.checkpoint_phase, r.checkpoint_time));
@@ -329,6 +390,11 @@ int run_campaign(const CampaignOptions& o) {
         outcome = "failed";
         message = fmt::format("finished, but its results cannot be read: {}", e.what());
       }
+    } else if (WIFEXITED(wstatus) && WEXITSTATUS(wstatus) == 75) {
+      // A storage fault (wetdem run: no space left, an I/O error): nothing of it was replaced.
+      outcome = "interrupted";
+      message = "storage: " + (w.storage.empty() ? last_log_line((rd / "log.txt").string()) : w.storage);
+      fault(fmt::format("run {} stopped: {}", w.id, message));
     } else if ((WIFEXITED(wstatus) && WEXITSTATUS(wstatus) == 130) ||
                (WIFSIGNALED(wstatus) && (WTERMSIG(wstatus) == SIGINT || WTERMSIG(wstatus) == SIGTERM))) {
       outcome = "interrupted";
@@ -339,8 +405,9 @@ int run_campaign(const CampaignOptions& o) {
       message = WIFSIGNALED(wstatus) ? fmt::format("killed by signal {}: {}", WTERMSIG(wstatus), last)
                                      : fmt::format("exit {}: {}", WEXITSTATUS(wstatus), last);
     }
+    if (!w.recovery.empty()) message += (message.empty() ? "" : "; ") + w.recovery;
     // Recorded before the lock is released: whoever takes the lock next sees the outcome.
-    cat.end_attempt(w.id, w.attempt, outcome, message, wall);
+    record(fmt::format("the end of run {}", w.id), [&] { cat.end_attempt(w.id, w.attempt, outcome, message, wall); });
     ::close(w.lock_fd);
     ::close(w.out_fd);
     if (outcome == "failed") {
@@ -367,27 +434,45 @@ int run_campaign(const CampaignOptions& o) {
         w.fraction = std::atof(key_value(line, "fraction").c_str());
         progressed = true;
       } else if (line.rfind("checkpoint ", 0) == 0) {
-        cat.note_checkpoint(w.id, key_value(line, "phase"), std::atof(key_value(line, "t").c_str()));
+        record("a checkpoint", [&] {
+          cat.note_checkpoint(w.id, key_value(line, "phase"), std::atof(key_value(line, "t").c_str()));
+        });
+      } else if (line.rfind("recovery ", 0) == 0) {
+        // Its newest checkpoint did not verify: which one it fell back to, or a restart.
+        const auto m = line.find("message=");
+        w.recovery = m == std::string::npos ? "recovery: (no message)" : line.substr(m + 8);
+        record("a recovery", [&] {
+          cat.note_attempt(w.id, w.attempt, std::atof(key_value(line, "resumed_from").c_str()), w.recovery);
+        });
+        display.message(fmt::format("wetdem study: run {}: {}", w.id, w.recovery));
+      } else if (line.rfind("storage ", 0) == 0) {
+        const auto m = line.find("message=");
+        if (m != std::string::npos) w.storage = line.substr(m + 8);
+      } else if (line.rfind("resumed ", 0) == 0) {
+        record("a resumption", [&] {
+          cat.note_attempt(w.id, w.attempt, std::atof(key_value(line, "t").c_str()), w.recovery);
+        });
       }
     }
     const auto now = std::chrono::steady_clock::now();
     if (progressed && now - w.last_update > std::chrono::seconds(5)) {
-      cat.update_progress(w.id, w.phase, w.t, w.fraction);
+      record("progress", [&] { cat.update_progress(w.id, w.phase, w.t, w.fraction); });
       w.last_update = now;
     }
   };
 
   bool forwarded = false;
   for (;;) {
-    if (g_stop && !forwarded) {
+    if ((g_stop || !storage_fault.empty()) && !forwarded) {
       // Ctrl-C reaches the workers too (same process group); SIGTERM to the manager alone must
       // be passed on. Each worker writes its checkpoint and exits with 130.
-      display.message(fmt::format("wetdem study: signal {}: stopping the runs after their checkpoints",
-                                  static_cast<int>(g_stop)));
+      if (g_stop)
+        display.message(fmt::format("wetdem study: signal {}: stopping the runs after their checkpoints",
+                                    static_cast<int>(g_stop)));
       for (const Worker& w : workers) kill(w.pid, SIGTERM);
       forwarded = true;
     }
-    while (!g_stop && static_cast<int>(workers.size()) < jobs) {
+    while (!g_stop && storage_fault.empty() && static_cast<int>(workers.size()) < jobs) {
       auto next = next_run();
       if (!next) break;
       launch(next->first, next->second);
@@ -441,6 +526,14 @@ int run_campaign(const CampaignOptions& o) {
   display.message(fmt::format("wetdem study {}: {} of {} runs done, {} failed, {} not done{}", spec.name, done,
                               plans.size(), failed, other,
                               elsewhere ? fmt::format(" ({} being run by another process)", elsewhere) : ""));
+  if (!storage_fault.empty()) {
+    // Said even with --quiet: it is why the campaign stopped.
+    std::fprintf(stderr,
+                 "wetdem study %s: stopped by a storage fault: %s. Free space (or mend the disk) and run "
+                 "the same command again: it resumes from the last good checkpoints\n",
+                 spec.name.c_str(), storage_fault.c_str());
+    return 75;
+  }
   if (g_stop) return 130;
   return failed > 0 ? 1 : 0;
 }

@@ -180,6 +180,10 @@ void set_outcome(WorkerAttempt& a, int wstatus, const fs::path& rd) {
   if (WIFEXITED(wstatus) && WEXITSTATUS(wstatus) == 0) {
     a.outcome = fs::exists(rd / "run.h5") ? "done" : "failed";
     a.message = a.outcome == "done" ? "" : "exit 0 but no run.h5";
+  } else if (WIFEXITED(wstatus) && WEXITSTATUS(wstatus) == 75) {
+    // A storage fault (no space left, an I/O error): resumable once fixed, not a failed run.
+    a.outcome = "interrupted";
+    a.message = "storage: " + last_log_line((rd / "log.txt").string());
   } else if ((WIFEXITED(wstatus) && WEXITSTATUS(wstatus) == 130) ||
              (WIFSIGNALED(wstatus) &&
               (WTERMSIG(wstatus) == SIGINT || WTERMSIG(wstatus) == SIGTERM))) {
@@ -708,7 +712,7 @@ int run_worker(const WorkerOptions& o) {
 
     const auto t0 = std::chrono::steady_clock::now();
     auto last_write = t0;
-    std::string buffer;
+    std::string buffer, recovery, storage;
     bool forwarded = false;
     int wstatus = 0;
     auto drain = [&](bool all) {
@@ -734,6 +738,14 @@ int run_worker(const WorkerOptions& o) {
           } else if (line.rfind("resumed ", 0) == 0) {
             st.attempts.back().resumed_from = std::atof(key_value(line, "t").c_str());
             changed = true;
+          } else if (line.rfind("recovery ", 0) == 0) {
+            // Its newest checkpoint did not verify (study/check.hpp storage_note shows it).
+            st.attempts.back().resumed_from = std::atof(key_value(line, "resumed_from").c_str());
+            recovery = key_value(line, "message");
+            st.attempts.back().message = recovery;
+            changed = true;
+          } else if (line.rfind("storage ", 0) == 0) {
+            storage = key_value(line, "message");  // its log may be on the disk that is full
           }
         }
         if (!all) break;
@@ -763,6 +775,8 @@ int run_worker(const WorkerOptions& o) {
     ::close(out_fd);
     WorkerAttempt& cur = st.attempts.back();
     set_outcome(cur, wstatus, rd);
+    if (!storage.empty() && cur.message.rfind("storage: ", 0) == 0) cur.message = "storage: " + storage;
+    if (!recovery.empty()) cur.message += (cur.message.empty() ? "" : "; ") + recovery;
     cur.ended = now_utc();
     cur.wall = std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
     if (cur.outcome == "done") {
@@ -776,6 +790,10 @@ int run_worker(const WorkerOptions& o) {
     say(fmt::format("run {}: {} after {:.1f} s{}{}", id, cur.outcome, cur.wall,
                     cur.message.empty() ? "" : ": ", cur.message));
     if (cur.outcome == "failed") ++failed;
+    if (cur.message.rfind("storage: ", 0) == 0) {
+      say("a storage fault: the task's other runs are left for the next submission");
+      break;
+    }
   }
   if (g_stop) return 130;
   return failed > 0 ? 1 : 0;
