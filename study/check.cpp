@@ -43,13 +43,12 @@ std::string set_aside(const fs::path& from) {
 std::string run_file_problem(const std::string& file, const CatalogueRun& r) {
   try {
     verify_run_file(file);
-    const std::string text = read_text(file, "/scene/text");
-    if (text != r.scene_text)
-      return fmt::format("{}: holds another scene than the catalogue's for run {}", file, r.id);
     const auto prov = read_string_attributes(file, "/provenance");
     const auto id = prov.find("run_id");
     if (id != prov.end() && id->second != r.id)
       return fmt::format("{}: is the run file of run {}, not {}", file, id->second, r.id);
+    if (read_text(file, "/scene/text") != r.scene_text)
+      return fmt::format("{}: holds another scene than the catalogue's for run {}", file, r.id);
     return {};
   } catch (const std::exception& e) {
     return e.what();
