@@ -92,3 +92,18 @@ set_tests_properties(accuracy_defaults PROPERTIES LABELS "validation;long" TIMEO
 add_test(NAME slurm COMMAND bash ${CMAKE_CURRENT_SOURCE_DIR}/cli/test_slurm.sh $<TARGET_FILE:wetdem>
          ${CMAKE_SOURCE_DIR})
 set_tests_properties(slurm PROPERTIES LABELS slurm TIMEOUT 900 SKIP_RETURN_CODE 77)
+
+# Storage faults (issue 9), end to end on two runs of the CI study, each script under about two
+# minutes on 2 cores: run files and checkpoints damaged on disk (detected, reported with the run
+# id, the previous checkpoint or a restart recorded; `study check` and --repair); a disk filled
+# while runs checkpoint or write their run files (a tmpfs mounted by the test, as root; skipped,
+# exit 77, when it cannot be mounted); the catalogue and the manager killed with SIGKILL at random
+# moments; a study directory copied elsewhere and resumed under another host name. Every campaign
+# ends bit-identical to an undisturbed one.
+add_executable(wetdem_catalogue_writer support/catalogue_writer.cpp)
+target_link_libraries(wetdem_catalogue_writer PRIVATE wetdem_db wetdem_warnings)
+foreach(part files full kill move)
+  add_test(NAME storage_${part} COMMAND bash ${CMAKE_CURRENT_SOURCE_DIR}/cli/test_storage_${part}.sh
+           $<TARGET_FILE:wetdem> ${CMAKE_SOURCE_DIR} $<TARGET_FILE:wetdem_catalogue_writer>)
+  set_tests_properties(storage_${part} PROPERTIES LABELS cli TIMEOUT 600 SKIP_RETURN_CODE 77)
+endforeach()
