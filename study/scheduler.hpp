@@ -6,7 +6,8 @@
 //   DIR/catalogue.sqlite      the catalogue (db/catalogue.hpp); only managers write it
 //   DIR/runs/<id>/scene.toml  the run's fully resolved scene (what the worker runs)
 //   DIR/runs/<id>/run.h5      the run file, once the run has finished (db/run_file.hpp)
-//   DIR/runs/<id>/checkpoint.h5  its last checkpoint while it is unfinished
+//   DIR/runs/<id>/checkpoint.h5  its last checkpoint while it is unfinished, and the one before
+//                                it, checkpoint.prev.h5 (db/checkpoint.hpp)
 //   DIR/runs/<id>/log.txt     the worker's messages, all attempts
 //   DIR/runs/<id>/lock        held (flock) by the manager running it
 //   DIR/runs/<id>/worker.status  what batch workers did with it (study/slurm.hpp)
@@ -45,7 +46,9 @@ std::string default_study_dir(const StudySpec& spec);
 int register_study(const StudySpec& spec, const std::vector<RunPlan>& plans, const std::string& dir);
 
 // Runs every pending, interrupted (and with retry_failed, failed) run of the study. Returns the
-// exit code: 0 when every run is done, 1 when some failed, 130 when stopped by a signal.
+// exit code: 0 when every run is done, 1 when some failed, 130 when stopped by a signal, 75 when
+// stopped by a storage fault (a run's files or the catalogue could not be written: the runs are
+// left interrupted with their last good checkpoints; running it again resumes).
 int run_campaign(const CampaignOptions& options);
 
 // Whether some process holds the run's lock (it is being run now).
