@@ -4,6 +4,7 @@
 #include <fcntl.h>
 #include <fmt/format.h>
 #include <sys/mman.h>
+#include <sys/resource.h>
 #include <sys/stat.h>
 #include <unistd.h>
 
@@ -80,6 +81,28 @@ void discard_writes(hid_t file) {
   ::dup2(sink, *static_cast<int*>(handle));
   ::close(sink);
 }
+
+// A file-size limit (ulimit -f, EFBIG) refuses the memory file's writes as well: lifted to its
+// hard limit while a discarded file closes.
+class FileSizeLimitLifted {
+ public:
+  FileSizeLimitLifted() {
+    if (::getrlimit(RLIMIT_FSIZE, &old_) == 0 && old_.rlim_cur != old_.rlim_max) {
+      rlimit lifted = old_;
+      lifted.rlim_cur = old_.rlim_max;
+      changed_ = ::setrlimit(RLIMIT_FSIZE, &lifted) == 0;
+    }
+  }
+  ~FileSizeLimitLifted() {
+    if (changed_) ::setrlimit(RLIMIT_FSIZE, &old_);
+  }
+  FileSizeLimitLifted(const FileSizeLimitLifted&) = delete;
+  FileSizeLimitLifted& operator=(const FileSizeLimitLifted&) = delete;
+
+ private:
+  rlimit old_{};
+  bool changed_ = false;
+};
 
 // FNV-1a 64 of the bytes of `fd` from `offset` to `end` (the same hash as run ids and checkpoint
 // entries: no further dependency for a checksum that guards against accidents, not attacks).
@@ -286,13 +309,13 @@ RunFile& RunFile::operator=(RunFile&& o) noexcept {
 RunFile::~RunFile() {
   if (!impl_ || impl_->committed) return;
   if (impl_->open) {
+    const FileSizeLimitLifted lifted;
     discard_writes(impl_->h5->getId());
     try {
       impl_->h5->close();
     } catch (...) {
-      // HDF5 1.10 crashes when a file whose close failed is closed again (by ~H5File): the
-      // object is let go instead. Its memory is lost; the library retries at exit, into the
-      // memory file.
+      // Not expected (the writes go to memory). HDF5 1.10 crashes when a file whose close
+      // failed is closed again (by ~H5File): the object is let go instead.
       (void)impl_->h5.release();
     }
   }
