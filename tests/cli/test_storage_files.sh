@@ -7,9 +7,10 @@
 #  - other drift: an edited scene.toml, a done run holding another run's file, a complete run.h5
 #    of a run not done (adopted by --repair), an unknown run directory, a leftover temporary file,
 #    a catalogue whose header is destroyed;
-#  - a campaign killed with SIGKILL whose checkpoints are then damaged: one run falls back to
-#    checkpoint.prev.h5, the other, with both damaged, restarts; the catalogue and `study status`
-#    say which; the results are bit-identical to an undisturbed campaign;
+#  - a campaign killed with SIGKILL (both runs with two checkpoints) whose checkpoints are then
+#    damaged: one run falls back to checkpoint.prev.h5, the other, with both damaged, restarts;
+#    the catalogue and `study status` say which; the results are bit-identical to an undisturbed
+#    campaign;
 #  - no HDF5 error stack is printed anywhere.
 # Usage: test_storage_files.sh WETDEM SOURCE_DIR
 set -u
@@ -115,15 +116,18 @@ rc=$?
 "$WETDEM" study run "$STUDY" "${SETS[@]}" --dir "$T/k" --jobs 2 --checkpoint-every 1 --quiet >"$T/k.log" 2>&1 &
 mgr=$!
 pids+=($mgr)
-both_rotated() {  # both runs in shear, each with a checkpoint and the one before it
-  [ "$("$WETDEM" study status "$T/k" 2>/dev/null | grep -c 'checkpoint: shear')" -eq 2 ] || return 1
+# Killed as soon as both runs have two checkpoints, the newest and the one before it (in
+# deposition: the dry run shears for a few seconds only and might be done before the cohesive
+# one has two shear checkpoints; test_study.sh resumes from both phases).
+both_rotated() {
   for r in $RUN_IDS; do [ -f "$T/k/runs/$r/checkpoint.prev.h5" ] || return 1; done
 }
-wait_for 300 both_rotated || bad "the runs did not reach shear with two checkpoints each"
-sleep 1.5  # the previous checkpoints in shear too
+wait_for 300 both_rotated || bad "the runs did not write two checkpoints each"
 kill -KILL $mgr
 wait $mgr 2>/dev/null
-for r in $RUN_IDS; do wait_for 10 test -f "$T/k/runs/$r/checkpoint.h5"; done
+[ "$(status_count "$T/k" done)" -eq 0 ] && [ -f "$T/k/runs/$A/checkpoint.h5" ] && [ -f "$T/k/runs/$B/checkpoint.h5" ] &&
+  ok "killed with both runs unfinished, each with two checkpoints" ||
+  bad "a run finished before the kill, or lost its checkpoint: $(ls "$T"/k/runs/*)"
 size_a=$(stat -c %s "$T/k/runs/$A/checkpoint.h5")
 truncate -s $((size_a / 2)) "$T/k/runs/$A/checkpoint.h5"
 damage "$T/k/runs/$B/checkpoint.h5"
@@ -141,7 +145,7 @@ echo "$out"
 msg_a=$(sqlite3 "$T/k/catalogue.sqlite" "SELECT message FROM attempts WHERE run_id = '$A' ORDER BY attempt DESC LIMIT 1")
 from_a=$(sqlite3 "$T/k/catalogue.sqlite" "SELECT resumed_from > 0 FROM attempts WHERE run_id = '$A' ORDER BY attempt DESC LIMIT 1")
 echo "run $A: $msg_a"
-[[ "$msg_a" =~ ^recovery:\ checkpoint.h5\ does\ not\ verify\ \(truncated:\ [0-9]+\ of\ the\ [0-9]+\ bytes\ written\),\ set\ aside\ as\ checkpoint.h5.damaged\;\ resumed\ from\ checkpoint.prev.h5\ \(shear\ t\ =\ [0-9.e-]+\ s\)$ ]] &&
+[[ "$msg_a" =~ ^recovery:\ checkpoint.h5\ does\ not\ verify\ \(truncated:\ [0-9]+\ of\ the\ [0-9]+\ bytes\ written\),\ set\ aside\ as\ checkpoint.h5.damaged\;\ resumed\ from\ checkpoint.prev.h5\ \((deposition|shear)\ t\ =\ [0-9.e-]+\ s\)$ ]] &&
   [ "$from_a" = 1 ] && ok "truncated checkpoint: the run resumed from checkpoint.prev.h5, recorded in its attempt" ||
   bad "recovery of $A: '$msg_a' (resumed_from > 0: $from_a)"
 msg_b=$(sqlite3 "$T/k/catalogue.sqlite" "SELECT message FROM attempts WHERE run_id = '$B' ORDER BY attempt DESC LIMIT 1")

@@ -7,7 +7,9 @@
 #    left, each run keeps a checkpoint that verifies, the catalogue passes PRAGMA integrity_check
 #    and no run is left "running" or "failed";
 #  - while the runs write their run files, a few pages left for the catalogue: the attempt is
-#    recorded as interrupted with the message naming run.h5.tmp, the checkpoints stay;
+#    recorded as interrupted with the message naming run.h5.tmp, the checkpoints stay (the other
+#    run, stopped after it, is interrupted too, or done if it found room once the first run's
+#    temporary file was removed);
 #  - each time, once the space is freed, the same command completes the campaign, bit-identical
 #    to an undisturbed one.
 # Usage: test_storage_full.sh WETDEM SOURCE_DIR
@@ -47,20 +49,23 @@ fill() {
   fi
   echo "filled: $(df --output=avail -B1 "$MNT" | tail -1) bytes left"
 }
-# After a storage fault: nothing half-written, the catalogue sound, no run done, failed or
-# running, and each run's newest checkpoint verifies.
+# After a storage fault: nothing half-written, the catalogue sound, no run failed or running,
+# the others interrupted (a run that found room for its run file as another's was freed may be
+# done), and each unfinished run's newest checkpoint there and verified.
 after_fault() {
-  local dir=$1 what=$2 tmps
+  local dir=$1 what=$2 tmps n_int
   tmps=$(find "$dir" -name '*.tmp')
   [ -z "$tmps" ] && ok "$what: no temporary file left" || bad "$what: temporary files left: $tmps"
   [ "$(sqlite3 "$dir/catalogue.sqlite" 'PRAGMA integrity_check')" = ok ] && ok "$what: the catalogue passes PRAGMA integrity_check" ||
     bad "$what: integrity_check: $(sqlite3 "$dir/catalogue.sqlite" 'PRAGMA integrity_check')"
-  [ "$(status_count "$dir" interrupted)" -eq $N_RUNS ] && ok "$what: study status: both runs interrupted (resumable), none failed or running" ||
+  n_int=$(status_count "$dir" interrupted)
+  [ "$n_int" -ge 1 ] && [ $((n_int + $(status_count "$dir" done))) -eq $N_RUNS ] &&
+    ok "$what: study status: $n_int run(s) interrupted (resumable), the others done, none failed or running" ||
     bad "$what: status: $("$WETDEM" study status "$dir")"
   out=$("$WETDEM" study check "$dir" 2>&1)
   [ $? -eq 0 ] && ok "$what: study check: no drift (every checkpoint verifies)" || bad "$what: study check: $out"
   for r in $RUN_IDS; do
-    [ -f "$dir/runs/$r/checkpoint.h5" ] || bad "$what: run $r has no checkpoint left"
+    [ "$(status_of "$dir" "$r")" = done ] || [ -f "$dir/runs/$r/checkpoint.h5" ] || bad "$what: run $r has no checkpoint left"
   done
 }
 
@@ -108,15 +113,15 @@ mgr=$!
 pids+=($mgr)
 resumed() { [ "$(grep -l "resuming from" "$D"/runs/*/log.txt 2>/dev/null | wc -l)" -eq 2 ]; }
 wait_for 120 resumed || bad "the runs did not resume"
-fill $((48 * 1024))  # room for the catalogue's few writes, not for a run file (about 145 kB)
+fill $((64 * 1024))  # room for the catalogue's few writes, not for a run file (about 145 kB)
 wait $mgr
 rc=$?
 cat "$T/b2.log"
 [ $rc -eq 75 ] && ok "disk full while writing the run files: exit 75" || bad "exit code $rc"
 grep -qE "^wetdem study ci: stopped by a storage fault: run [0-9a-f]{16} stopped: storage: $D/runs/[0-9a-f]{16}/run\.h5\.tmp: .*: No space left on device" "$T/b2.log" &&
   ok "its message says no space is left in run.h5.tmp" || bad "message: $(cat "$T/b2.log")"
-n=$(sqlite3 "$D/catalogue.sqlite" "SELECT count(*) FROM attempts WHERE attempt = 2 AND outcome = 'interrupted' AND message LIKE 'storage: %No space left on device'")
-[ "$n" -eq 2 ] && ok "both attempts recorded as interrupted by the storage fault, with the message" ||
+n=$(sqlite3 "$D/catalogue.sqlite" "SELECT count(*) FROM attempts WHERE attempt = 2 AND outcome = 'interrupted' AND message LIKE 'storage: %/run.h5.tmp: %No space left on device'")
+[ "$n" -ge 1 ] && ok "the attempt recorded as interrupted by the storage fault, with the message naming run.h5.tmp" ||
   bad "attempts: $(sqlite3 "$D/catalogue.sqlite" 'SELECT * FROM attempts')"
 grep -q "^wetdem: run [0-9a-f]\{16\}: storage fault: $D/runs/[0-9a-f]\{16\}/run.h5.tmp: .*No space left on device; stopped without writing" "$D"/runs/*/log.txt &&
   ok "the worker's own message names the run and the file" || bad "worker message: $(tail -2 "$D"/runs/*/log.txt)"

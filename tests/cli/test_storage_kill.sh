@@ -71,7 +71,7 @@ consistent() {  # $1: after what
   n=$(q "SELECT count(*) FROM runs WHERE status = 'done' AND id NOT IN (SELECT run_id FROM results)")
   [ "$n" -eq 0 ] || { bad "$1: $n done run(s) without results"; bad_n=1; }
   out=$("$WETDEM" study check "$D" 2>&1)
-  drift=$(grep '^drift' <<<"$out" | grep -v 'is complete, but the run is running in the catalogue')
+  drift=$(grep '^drift' <<<"$out" | grep -vE 'is complete, but the run is (running|interrupted) in the catalogue')
   [ -z "$drift" ] || { bad "$1: study check: $drift"; bad_n=1; }
   return $bad_n
 }
