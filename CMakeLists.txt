@@ -50,6 +50,7 @@ add_library(wetdem_engine STATIC
   engine/contact/batch.cpp
   engine/scene.cpp
   engine/scene_reader.cpp
+  engine/toml_input.cpp
   engine/cell.cpp
   engine/health.cpp
   engine/observers/sphere_box.cpp

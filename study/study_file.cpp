@@ -1,8 +1,7 @@
 // Study files (study/study_file.hpp): TOML read with toml++, checked against one schema, the base
 // scene resolved once, then the sweep enumerated into runs, each a list of scene --set overrides
 // and the scene they resolve to. Messages are one line, "file:line:column: key: what was
-// expected", in the scene reader's style (engine/scene_reader.cpp; its helpers are private to it,
-// so the few needed here are repeated).
+// expected", by the helpers the scene reader uses too (engine/toml_input.hpp).
 #include "study/study_file.hpp"
 
 #include <fmt/format.h>
@@ -12,19 +11,16 @@
 #include <cctype>
 #include <cmath>
 #include <filesystem>
-#include <fstream>
-#include <iterator>
-#include <limits>
 #include <map>
-#include <sstream>
 #include <string_view>
 
+#include "engine/toml_input.hpp"
 #include "study/canonical.hpp"
 
 namespace wetdem {
 namespace {
 
-using Keys = std::vector<std::string_view>;
+using namespace input;
 
 const Keys kTopKeys{"study", "sweep"};
 const std::map<std::string_view, Keys> kTableKeys{
@@ -34,207 +30,21 @@ const std::map<std::string_view, Keys> kTableKeys{
     {"sweep.point", {"bond", "gamma", "rho_p", "v_shear", "replicas"}},
 };
 
-std::size_t levenshtein(std::string_view a, std::string_view b) {
-  std::vector<std::size_t> row(b.size() + 1);
-  for (std::size_t j = 0; j <= b.size(); ++j) row[j] = j;
-  for (std::size_t i = 1; i <= a.size(); ++i) {
-    std::size_t diag = row[0];
-    row[0] = i;
-    for (std::size_t j = 1; j <= b.size(); ++j) {
-      const std::size_t up = row[j];
-      row[j] = std::min({row[j] + 1, row[j - 1] + 1, diag + (a[i - 1] == b[j - 1] ? 0 : 1)});
-      diag = up;
-    }
-  }
-  return row[b.size()];
+// A table of the study file, checked against its schema ("" is the top level).
+Reader table_reader(const toml::table& t, const std::string& name, std::string header,
+                    const std::string& file) {
+  return Reader(t, name, std::move(header), name.empty() ? kTopKeys : kTableKeys.at(name), file);
 }
 
-// " (did you mean 'x'?)" for the closest near miss (edit distance <= 2, or a prefix), else "".
-std::string did_you_mean(std::string_view key, const Keys& known) {
-  std::string_view best;
-  std::size_t best_d = std::numeric_limits<std::size_t>::max();
-  for (auto k : known) {
-    const std::size_t d = levenshtein(key, k);
-    const bool near = (d <= 2 && d < key.size()) ||
-                      (key.size() >= 3 && (k.starts_with(key) || key.starts_with(k)));
-    if (near && d < best_d) best = k, best_d = d;
-  }
-  return best.empty() ? std::string{} : fmt::format(" (did you mean '{}'?)", best);
+// -0 is 0: a run's "surface_tension=-0" would give the physics of 0 another id.
+double no_negative_zero(double x) { return x == 0 ? 0.0 : x; }
+std::vector<double> no_negative_zero(std::vector<double> v) {
+  for (double& x : v) x = no_negative_zero(x);
+  return v;
 }
-
-std::string type_name(const toml::node& n) {
-  switch (n.type()) {
-    case toml::node_type::table:
-      return "a table";
-    case toml::node_type::array:
-      return "an array";
-    case toml::node_type::string:
-      return "a string";
-    case toml::node_type::integer:
-      return "an integer";
-    case toml::node_type::floating_point:
-      return "a float";
-    case toml::node_type::boolean:
-      return "a boolean";
-    default:
-      return "a date/time";
-  }
-}
-
-std::string show(const toml::node& n) {
-  if (auto i = n.as_integer()) return fmt::format("{}", i->get());
-  if (auto f = n.as_floating_point()) return fmt::format("{}", f->get());
-  if (auto s = n.as_string()) return fmt::format("\"{}\"", s->get());
-  std::ostringstream os;
-  n.visit([&](const auto& v) { os << v; });
-  return os.str();
-}
-
-std::string location(const toml::source_region& s, const std::string& file) {
-  if (s.path && s.path->starts_with("--set ")) return *s.path;
-  if (s.begin.line == 0) return file;
-  return fmt::format("{}:{}:{}", s.path ? *s.path : file, s.begin.line, s.begin.column);
-}
-
-struct Range {
-  double lo = -std::numeric_limits<double>::infinity();
-  bool lo_closed = true;
-  bool contains(double x) const { return lo_closed ? x >= lo : x > lo; }
-  std::string text() const {
-    if (std::isinf(lo)) return "";
-    return fmt::format(" {} {}", lo_closed ? ">=" : ">", lo);
-  }
-};
-constexpr Range kPositive{0, false};
-constexpr Range kNonNegative{0, true};
-
-// One table of the study file: typed getters with range checks; messages name the key as
-// "path.key" at the offending node.
-class Reader {
- public:
-  Reader(const toml::table& table, std::string path, std::string header, const std::string& file)
-      : t_(table), path_(std::move(path)), header_(std::move(header)), file_(file) {
-    reject_unknown(path_.empty() ? kTopKeys : kTableKeys.at(path_));
-  }
-
-  const toml::table& table() const { return t_; }
-  const toml::node* node(std::string_view key) const { return t_.get(key); }
-  std::string key_name(std::string_view key) const {
-    return path_.empty() ? std::string(key) : fmt::format("{}.{}", path_, key);
-  }
-  std::string where() const { return location(t_.source(), file_); }
-
-  [[noreturn]] void fail(const toml::node& n, std::string_view key, std::string_view what) const {
-    throw InputError(fmt::format("{}: {}: {}", location(n.source(), file_), key_name(key), what));
-  }
-  [[noreturn]] void missing(std::string_view key, std::string_view why = {}) const {
-    throw InputError(
-        fmt::format("{}: {}: missing required key '{}'{}", where(), header_, key, why));
-  }
-
-  double to_number(const toml::node& n, std::string_view key, Range r) const {
-    double x;
-    if (auto i = n.as_integer())
-      x = static_cast<double>(i->get());
-    else if (auto f = n.as_floating_point())
-      x = f->get();
-    else
-      fail(n, key, fmt::format("expected a number{}, got {}", r.text(), type_name(n)));
-    if (!std::isfinite(x) || !r.contains(x))
-      fail(n, key,
-           fmt::format("expected a {}number{}, got {}", std::isfinite(x) ? "" : "finite ", r.text(),
-                       show(n)));
-    return x == 0 ? 0.0 : x;  // -0 is 0
-  }
-  std::optional<double> maybe_number(std::string_view key, Range r) const {
-    if (auto n = node(key)) return to_number(*n, key, r);
-    return std::nullopt;
-  }
-  // A number or a non-empty array of numbers.
-  std::vector<double> numbers(std::string_view key, Range r) const {
-    std::vector<double> out;
-    const toml::node* n = node(key);
-    if (!n) return out;
-    if (const toml::array* a = n->as_array()) {
-      if (a->empty())
-        fail(*n, key, fmt::format("expected a non-empty array of numbers{}", r.text()));
-      for (std::size_t k = 0; k < a->size(); ++k)
-        out.push_back(to_number(*a->get(k), fmt::format("{}[{}]", key, k), r));
-    } else {
-      out.push_back(to_number(*n, key, r));
-    }
-    return out;
-  }
-  std::optional<std::int64_t> maybe_integer(std::string_view key, std::int64_t lo) const {
-    auto n = node(key);
-    if (!n) return std::nullopt;
-    auto i = n->as_integer();
-    if (!i) fail(*n, key, fmt::format("expected an integer >= {}, got {}", lo, type_name(*n)));
-    if (i->get() < lo)
-      fail(*n, key, fmt::format("expected an integer >= {}, got {}", lo, i->get()));
-    return i->get();
-  }
-  std::optional<std::string> maybe_string(std::string_view key) const {
-    auto n = node(key);
-    if (!n) return std::nullopt;
-    if (!n->is_string()) fail(*n, key, fmt::format("expected a string, got {}", type_name(*n)));
-    return n->as_string()->get();
-  }
-
- private:
-  // The first unknown key in the file is reported, before anything is read.
-  void reject_unknown(const Keys& keys) const {
-    const toml::key* first = nullptr;
-    for (auto&& [k, v] : t_) {
-      if (std::find(keys.begin(), keys.end(), k.str()) != keys.end()) continue;
-      const auto& s = k.source().begin;
-      if (!first || s.line < first->source().begin.line ||
-          (s.line == first->source().begin.line && s.column < first->source().begin.column))
-        first = &k;
-    }
-    if (!first) return;
-    throw InputError(fmt::format("{}: {}: unknown key '{}'{}", location(first->source(), file_),
-                                 path_.empty() ? "top level" : path_, first->str(),
-                                 did_you_mean(first->str(), keys)));
-  }
-
-  const toml::table& t_;
-  std::string path_, header_;
-  const std::string& file_;
-};
-
-const toml::table* table_of(const Reader& parent, std::string_view key) {
-  auto n = parent.node(key);
-  if (n && !n->is_table())
-    parent.fail(*n, key,
-                fmt::format("expected a table [{}], got {}", parent.key_name(key), type_name(*n)));
-  return n ? n->as_table() : nullptr;
-}
-
-std::vector<const toml::table*> tables_of(const Reader& parent, std::string_view key) {
-  std::vector<const toml::table*> out;
-  auto n = parent.node(key);
-  if (!n) return out;
-  auto a = n->as_array();
-  if (a && a->empty()) return out;
-  if (!a || !a->is_array_of_tables())
-    parent.fail(*n, key,
-                fmt::format("expected an array of tables [[{}]], got {}", parent.key_name(key),
-                            a ? "an array of values" : type_name(*n)));
-  for (auto& e : *a) out.push_back(e.as_table());
-  return out;
-}
-
-std::string trim(std::string_view s) {
-  const auto b = s.find_first_not_of(" \t");
-  if (b == std::string_view::npos) return {};
-  return std::string(s.substr(b, s.find_last_not_of(" \t") - b + 1));
-}
-
-bool is_bare_word(std::string_view s) {
-  return !s.empty() && std::all_of(s.begin(), s.end(), [](char c) {
-    return std::isalnum(static_cast<unsigned char>(c)) || c == '_' || c == '-' || c == '.';
-  });
+std::optional<double> no_negative_zero(std::optional<double> x) {
+  if (x) *x = no_negative_zero(*x);
+  return x;
 }
 
 bool is_study_path(std::string_view expr) {
@@ -246,22 +56,13 @@ bool is_study_path(std::string_view expr) {
 // parsed study file; the value is parsed under the expression's name, so that messages about it
 // name the expression.
 void apply_study_override(toml::table& root, const std::string& expr) {
-  std::string where = "--set " + expr;
-  std::replace(where.begin(), where.end(), '\n', ' ');
+  const std::string where = override_where(expr);
   auto error = [&](const std::string& what) {
     return InputError(fmt::format("{}: {}", where, what));
   };
-  const auto eq = expr.find('=');
-  if (eq == std::string::npos) throw error("expected PATH=VALUE");
-  const std::string path = trim(std::string_view(expr).substr(0, eq));
-  const std::string value = trim(std::string_view(expr).substr(eq + 1));
-  std::vector<std::string> parts;
-  for (std::size_t b = 0;;) {
-    const auto e = path.find('.', b);
-    parts.push_back(path.substr(b, e == std::string::npos ? e : e - b));
-    if (e == std::string::npos) break;
-    b = e + 1;
-  }
+  auto split = split_override(expr);
+  if (!split) throw error("expected PATH=VALUE");
+  const auto& [parts, value] = *split;
   const bool convention = parts.size() == 3 && parts[0] == "study" && parts[1] == "bond_convention";
   if (value.empty() || !(parts.size() == 2 || convention) ||
       std::any_of(parts.begin(), parts.end(), [](const std::string& p) { return p.empty(); }))
@@ -273,39 +74,15 @@ void apply_study_override(toml::table& root, const std::string& expr) {
       (schema == "sweep" && key == "point") || (schema == "study" && key == "bond_convention"))
     throw error(fmt::format("unknown key '{}' in [{}]{}", key, schema, did_you_mean(key, keys)));
 
-  auto child = [&](toml::table& parent, const std::string& name) {
-    if (!parent.contains(name))
-      parent.insert(
-          name, std::move(*toml::parse(std::string_view("[" + name + "]"), std::string_view(where))
-                               .get_as<toml::table>(name)));
-    toml::table* t = parent[name].as_table();
-    if (!t) throw error(fmt::format("'{}' in the file is not a table", name));
-    return t;
-  };
-  toml::table* target = child(root, parts[0]);
-  if (convention) target = child(*target, parts[1]);
-
-  toml::table parsed;
-  try {
-    parsed = toml::parse(std::string_view("v = " + value), std::string_view(where));
-  } catch (const toml::parse_error& e) {
-    if (!is_bare_word(value))
-      throw error(fmt::format("cannot read '{}' as a TOML value ({})", value, e.description()));
-    parsed = toml::parse(std::string_view("v = \"" + value + "\""), std::string_view(where));
-  }
-  parsed.get("v")->visit([&](auto& v) { target->insert_or_assign(key, std::move(v)); });
+  toml::table* target = &child_table(root, parts[0], where);
+  if (convention) target = &child_table(*target, parts[1], where);
+  set_override_value(*target, key, value, where);
 }
 
 bool valid_name(std::string_view s) {
   return !s.empty() && std::all_of(s.begin(), s.end(), [](char c) {
     return std::isalnum(static_cast<unsigned char>(c)) || c == '_' || c == '-' || c == '.';
   });
-}
-
-std::string join(const std::vector<std::string>& items) {
-  std::string out;
-  for (std::size_t i = 0; i < items.size(); ++i) out += (i ? ", " : "") + items[i];
-  return out.empty() ? "none" : out;
 }
 
 // A_n for shear speed v: A_n,base (V_base / V)^{1/5} keeps A_n V^{1/5}, and with it the
@@ -325,20 +102,7 @@ std::string BondConvention::statement() const {
 }
 
 StudySpec load_study(const std::string& path, const std::vector<std::string>& overrides) {
-  std::error_code ec;
-  std::ifstream in(path, std::ios::binary);
-  if (!in || std::filesystem::is_directory(path, ec))
-    throw InputError(path + ": cannot read study file");
-  const std::string text{std::istreambuf_iterator<char>(in), std::istreambuf_iterator<char>()};
-  toml::table root;
-  try {
-    root = toml::parse(std::string_view(text), std::string_view(path));
-  } catch (const toml::parse_error& e) {
-    std::string what(e.description());
-    std::replace(what.begin(), what.end(), '\n', ' ');
-    throw InputError(fmt::format("{}:{}:{}: TOML syntax error: {}", path, e.source().begin.line,
-                                 e.source().begin.column, what));
-  }
+  toml::table root = parse_toml(read_text_file(path, "study file"), path);
   std::vector<std::string> scene_overrides;
   for (const auto& o : overrides) {
     if (is_study_path(o))
@@ -349,14 +113,14 @@ StudySpec load_study(const std::string& path, const std::vector<std::string>& ov
 
   StudySpec s;
   s.file = path;
-  const Reader top(root, "", "the study", path);
+  const Reader top = table_reader(root, "", "the study", path);
 
   // [study]
   const toml::table* study_t = table_of(top, "study");
   if (!study_t)
     throw InputError(
         fmt::format("{}: study: missing required table [study]", location(root.source(), path)));
-  const Reader st(*study_t, "study", "[study]", path);
+  const Reader st = table_reader(*study_t, "study", "[study]", path);
   if (!st.node("name")) st.missing("name");
   s.name = *st.maybe_string("name");
   if (!valid_name(s.name))
@@ -440,7 +204,7 @@ StudySpec load_study(const std::string& path, const std::vector<std::string>& ov
   // [study.bond_convention]
   const toml::table* conv_t = table_of(st, "bond_convention");
   std::optional<Reader> conv;
-  if (conv_t) conv.emplace(*conv_t, "study.bond_convention", "[study.bond_convention]", path);
+  if (conv_t) conv.emplace(table_reader(*conv_t, "study.bond_convention", "[study.bond_convention]", path));
   BondConvention& bc = s.bond_convention;
   const toml::node* dn = conv ? conv->node("diameter") : nullptr;
   if (dn && !(dn->is_string() && dn->as_string()->get() == "mean")) {
@@ -484,12 +248,12 @@ StudySpec load_study(const std::string& path, const std::vector<std::string>& ov
   if (!sweep_t)
     throw InputError(
         fmt::format("{}: sweep: missing required table [sweep]", location(root.source(), path)));
-  const Reader sw(*sweep_t, "sweep", "[sweep]", path);
+  const Reader sw = table_reader(*sweep_t, "sweep", "[sweep]", path);
   s.sweep_at = sw.where();
   if (sw.node("bond") && sw.node("gamma"))
     sw.fail(*sw.node("gamma"), "gamma", "give either bond or gamma, not both");
-  s.bond = sw.numbers("bond", kNonNegative);
-  s.gamma = sw.numbers("gamma", kNonNegative);
+  s.bond = no_negative_zero(sw.numbers("bond", kNonNegative));
+  s.gamma = no_negative_zero(sw.numbers("gamma", kNonNegative));
   const bool product = !s.bond.empty() || !s.gamma.empty();
   for (auto key : {"rho_p", "v_shear"})
     if (sw.node(key) && !product)
@@ -505,7 +269,7 @@ StudySpec load_study(const std::string& path, const std::vector<std::string>& ov
   s.v_shear = sw.numbers("v_shear", kPositive);
   if (s.rho_p.empty()) s.rho_p = {s.rho_base};
   if (s.v_shear.empty()) s.v_shear = {s.v_base};
-  s.replicas = static_cast<int>(sw.maybe_integer("replicas", 1).value_or(1));
+  s.replicas = static_cast<int>(sw.maybe_integer("replicas", Range{1, kInf}).value_or(1));
 
   // The damping is rescaled through damping_an, which needs the base to give it (not a
   // restitution target) and no [[pair]] damping of the swept material that would stay fixed.
@@ -533,19 +297,19 @@ StudySpec load_study(const std::string& path, const std::vector<std::string>& ov
   }
 
   for (const toml::table* t : tables_of(sw, "point")) {
-    const Reader r(*t, "sweep.point", "[[sweep.point]]", path);
+    const Reader r = table_reader(*t, "sweep.point", "[[sweep.point]]", path);
     SweepPoint p;
     p.at = r.where();
     if (r.node("bond") && r.node("gamma"))
       r.fail(*r.node("gamma"), "gamma", "give either bond or gamma, not both");
-    p.bond = r.maybe_number("bond", kNonNegative);
-    p.gamma = r.maybe_number("gamma", kNonNegative);
+    p.bond = no_negative_zero(r.maybe_number("bond", kNonNegative));
+    p.gamma = no_negative_zero(r.maybe_number("gamma", kNonNegative));
     if (!p.bond && !p.gamma) r.missing("bond", " (or 'gamma')");
     check_v(r, "v_shear");
     p.rho_p = r.maybe_number("rho_p", kPositive).value_or(s.rho_base);
     p.v_shear = r.maybe_number("v_shear", kPositive).value_or(s.v_base);
     if (r.node("v_shear")) check_damping(r, *r.node("v_shear"), "v_shear", p.v_shear);
-    p.replicas = static_cast<int>(r.maybe_integer("replicas", 1).value_or(s.replicas));
+    p.replicas = static_cast<int>(r.maybe_integer("replicas", Range{1, kInf}).value_or(s.replicas));
     s.points.push_back(p);
   }
   if (!product && s.points.empty()) sw.missing("bond", " (or 'gamma', or [[sweep.point]] tables)");
