@@ -127,11 +127,26 @@ struct Scene {
   int material_index(const std::string& name) const;  // -1 when absent
 };
 
+// What a scene may generate, checked while it is read. The default refuses only cells too large
+// to build (particle indices are int, memory); the fuzz targets (tests/fuzz/) pass a small
+// limit so that every input they try is quick.
+struct SceneLimits {
+  double max_particles = 1e8;
+};
+
 // Reads, applies overrides ("table.key=value", "material.NAME.key=value"), validates and resolves
 // a scene. Throws InputError with a one-line message on any bad input.
-Scene load_scene(const std::string& path, const std::vector<std::string>& overrides = {});
+Scene load_scene(const std::string& path, const std::vector<std::string>& overrides = {},
+                 const SceneLimits& limits = {});
 Scene parse_scene(const std::string& text, const std::string& name,
-                  const std::vector<std::string>& overrides = {});
+                  const std::vector<std::string>& overrides = {}, const SceneLimits& limits = {});
+
+// Particle ids need not start at 0 nor be contiguous, but the engine maps them through a table
+// of (max - min + 1) slots: ids may spread over at most 4 N + 1024 values for N particles.
+inline bool ids_are_dense(std::int64_t lo, std::int64_t hi, std::size_t n) {
+  // Unsigned: hi - lo may not fit an int64.
+  return static_cast<std::uint64_t>(hi) - static_cast<std::uint64_t>(lo) <= 4 * n + 1024;
+}
 
 // The time-step bound of a scene (PHYSICS.md §4): t_c,min / 50, with t_c the elastic Hertz
 // collision time of the smallest (stiffest, lightest) pair at the scene's characteristic speed.

@@ -8,6 +8,7 @@
 
 #include <algorithm>
 #include <charconv>
+#include <iterator>
 #include <cmath>
 #include <map>
 #include <numbers>
@@ -69,6 +70,47 @@ double radians(double deg) { return deg * std::numbers::pi / 180.0; }
 double floor_3(double x) {
   const double p = std::pow(10.0, std::floor(std::log10(x)) - 2.0);
   return std::floor(x / p) * p;
+}
+
+// llround of the step count must not overflow.
+constexpr double kMaxSteps = 9e15;
+
+// The cell must have room for its bed between the walls, and stay within limits.max_particles
+// (build_cell would otherwise run out of memory, or its int grid indices overflow).
+void check_cell_size(const Reader& r, const CellSpec& c, const SceneLimits& limits) {
+  auto at = [&](std::size_t k) -> const toml::node& {
+    const toml::node* n = r.node("size_dp");
+    return n ? *n->as_array()->get(k) : r.table();
+  };
+  const double d_mean = 0.5 * (c.diameter_min + c.diameter_max);
+  const double a = c.diameter_min / d_mean, b = c.diameter_max / d_mean;  // in d_p
+  for (std::size_t k = 0; k < 3; ++k)
+    if (!std::isfinite(c.size_dp[k] * d_mean))
+      r.fail(at(k), fmt::format("size_dp[{}]", k),
+             fmt::format("expected a box of finite size, got {:g} d_p of {:g} m", c.size_dp[k],
+                         d_mean));
+  const double layer = c.rough_walls ? b : 0.0;  // the glued layer on each side wall
+  const double min_width = 2 * layer + 2 * b;
+  if (c.size_dp[1] < min_width)
+    r.fail(at(1), "size_dp[1]",
+           fmt::format("expected a width of at least {:.3g} d_p (room for a grain of "
+                       "diameter_max{}), got {:g}",
+                       min_width, c.rough_walls ? " between the glued wall layers" : "",
+                       c.size_dp[1]));
+  // As build_cell counts: a jittered square layer of pitch diameter_max on the bottom and both
+  // side walls, and the bed's volume over the mean volume of a uniform diameter.
+  const double nx = std::max(1.0, std::floor(c.size_dp[0] / b));
+  const double glued = c.rough_walls ? nx * std::max(1.0, std::floor(c.size_dp[1] / b)) +
+                                           2 * nx * std::max(1.0, std::floor(c.size_dp[2] / b - 1))
+                                     : 0.0;
+  const double mean_d3 = b - a > 1e-9 ? (b * b * b * b - a * a * a * a) / (4 * (b - a)) : a * a * a;
+  const double bed = c.packing_efficiency * c.size_dp[0] * c.size_dp[1] * c.fill_height_dp /
+                     (std::numbers::pi / 6 * mean_d3);
+  if (!(glued + bed <= limits.max_particles))
+    r.fail(r.node("size_dp") ? *r.node("size_dp") : r.table(), "size_dp",
+           fmt::format("expected a cell of at most {:g} particles, got about {:.3g} ({:.3g} glued, "
+                       "{:.3g} in the bed)",
+                       limits.max_particles, glued + bed, glued, bed));
 }
 
 // ---- overrides ----------------------------------------------------------------------------
@@ -189,7 +231,7 @@ struct MaterialInput {
   std::optional<double> restitution_radius;
 };
 
-Scene build(const toml::table& root, const std::string& file) {
+Scene build(const toml::table& root, const std::string& file, const SceneLimits& limits) {
   Scene s;
   s.file = file;
   const Reader top(root, "", "the scene", kTopKeys, file);
@@ -361,6 +403,14 @@ Scene build(const toml::table& root, const std::string& file) {
     particle_ids.push_back(fmt::format("{}", p.id));
     s.particles.push_back(p);
   }
+  if (!particle_at.empty()) {
+    const auto [lo, hi] = std::pair(particle_at.begin(), std::prev(particle_at.end()));
+    if (!ids_are_dense(lo->first, hi->first, particle_at.size()))
+      top.fail(*hi->second, "particle.id",
+               fmt::format("expected ids spread over at most 4 N + 1024 = {} values for N = {} "
+                           "particles, got ids from {} to {}",
+                           4 * particle_at.size() + 1024, particle_at.size(), lo->first, hi->first));
+  }
 
   // [[wall]]
   for (const toml::table* t : tables_of(top, "wall")) {
@@ -425,7 +475,13 @@ Scene build(const toml::table& root, const std::string& file) {
       deposition_dt = d.maybe_number("dt", kPositive);
       deposition_dt_node = d.node("dt");
     }
+    check_cell_size(r, c, limits);
     const CellLayout layout = build_cell(c);
+    if (layout.mobile.empty())
+      r.fail(r.node("fill_height_dp") ? *r.node("fill_height_dp") : r.table(), "fill_height_dp",
+             fmt::format("expected a bed of at least one particle, got none at fill_height_dp = "
+                         "{:g} and packing_efficiency = {:g}",
+                         c.fill_height_dp, c.packing_efficiency));
     s.particles = layout.glued;
     s.particles.insert(s.particles.end(), layout.mobile.begin(), layout.mobile.end());
     for (std::size_t k = 0; k < layout.glued.size(); ++k)
@@ -553,10 +609,26 @@ Scene build(const toml::table& root, const std::string& file) {
   if (s.stop_when_stationary && (!s.cell || !s.series))
     sim.fail(*sim.node("stop_when_stationary"), "stop_when_stationary",
              "needs a [cell] and [output.series] (it watches A/A0 and the band's volume fraction)");
-  auto check = [&](const Reader& r, const toml::node& n, std::string_view key, double dt,
+  // dt_node: where dt was given, or null for the bound's default; the keys name the phase's dt
+  // and duration in r.
+  auto check = [&](const Reader& r, const toml::node* dt_node, std::string_view dt_key,
+                   std::string_view duration_key, double duration, double dt,
                    const TimestepBound& bound) {
+    const toml::node& n = dt_node ? *dt_node : r.table();
+    // Values far outside any physical range (a speed of 1e300 m/s, a modulus of 1e300 Pa) leave
+    // no time step that resolves a collision.
+    if (!(bound.bound > 0) || !std::isfinite(bound.bound))
+      r.fail(n, dt_key,
+             fmt::format("no stable time step: the stability bound is {:.3g} s (t_c,min/{:g} at "
+                         "{:.3g} m/s); a size, density, modulus or speed is out of range",
+                         bound.bound, kStepsPerCollision, bound.speed));
+    if (!(duration / dt < kMaxSteps))
+      r.fail(dt_node || !r.node(duration_key) ? n : *r.node(duration_key),
+             dt_node ? dt_key : duration_key,
+             fmt::format("expected at most {:g} steps, got {} s / {:.6g} s = {:.3g} steps", kMaxSteps,
+                         duration, dt, duration / dt));
     if (dt > bound.bound)
-      r.fail(n, key,
+      r.fail(n, dt_key,
              fmt::format("{} s is above the stability bound {:.3g} s (t_c,min/{:g} at {:.3g} m/s); "
                          "use dt <= {:.3g}",
                          dt, bound.bound, kStepsPerCollision, bound.speed, floor_3(bound.bound)));
@@ -567,33 +639,40 @@ Scene build(const toml::table& root, const std::string& file) {
     const TimestepBound pour = stability_bound(s);
     const TimestepBound shear = stability_bound(s, s.cell->v_shear);
     s.dt = dt_given.value_or(shear.bound);
-    if (dt_given) check(sim, *sim.node("dt"), "dt", s.dt, shear);
+    check(sim, sim.node("dt"), "dt", "duration", s.duration, s.dt, shear);
     s.cell->deposition_dt = deposition_dt.value_or(pour.bound);
-    if (deposition_dt) {
-      const Reader d = sub(*(*cell_t)["deposition"].as_table(), "cell.deposition", false);
-      check(d, *deposition_dt_node, "dt", *deposition_dt, pour);
+    const toml::table* dep_t = (*cell_t)["deposition"].as_table();
+    if (dep_t) {
+      const Reader d = sub(*dep_t, "cell.deposition", false);
+      check(d, deposition_dt_node, "dt", "max_duration", s.cell->deposition_max_duration,
+            s.cell->deposition_dt, pour);
+    } else {
+      check(sub(*cell_t, "cell", false), nullptr, "deposition.dt", "deposition.max_duration",
+            s.cell->deposition_max_duration,
+            s.cell->deposition_dt, pour);
     }
     return s;
   }
-  check(sim, *sim.node("dt"), "dt", s.dt, stability_bound(s));
+  check(sim, sim.node("dt"), "dt", "duration", s.duration, s.dt, stability_bound(s));
   return s;
 }
 
 }  // namespace
 
 Scene parse_scene(const std::string& text, const std::string& name,
-                  const std::vector<std::string>& overrides) {
+                  const std::vector<std::string>& overrides, const SceneLimits& limits) {
   toml::table root = input::parse_toml(text, name);
   for (const auto& o : overrides) apply_override(root, o);
-  Scene s = build(root, name);
+  Scene s = build(root, name, limits);
   std::ostringstream os;
   os << root;
   s.text = os.str();
   return s;
 }
 
-Scene load_scene(const std::string& path, const std::vector<std::string>& overrides) {
-  return parse_scene(input::read_text_file(path, "scene file"), path, overrides);
+Scene load_scene(const std::string& path, const std::vector<std::string>& overrides,
+                 const SceneLimits& limits) {
+  return parse_scene(input::read_text_file(path, "scene file"), path, overrides, limits);
 }
 
 }  // namespace wetdem

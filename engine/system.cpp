@@ -92,7 +92,7 @@ System::System(const Scene& scene, int threads)
   if (!p_.id.empty()) {
     const auto [lo, hi] = std::minmax_element(p_.id.begin(), p_.id.end());
     id_base_ = *lo;
-    if (*hi - *lo > 4 * static_cast<std::int64_t>(p_.size()) + 1024)
+    if (!ids_are_dense(*lo, *hi, p_.size()))
       throw InputError(fmt::format("{}: particle ids must be dense: ids from {} to {} for {} particles",
                                    scene.file, *lo, *hi, p_.size()));
     index_of_id_.assign(static_cast<std::size_t>(*hi - *lo + 1), -1);

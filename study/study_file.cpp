@@ -36,6 +36,11 @@ Reader table_reader(const toml::table& t, const std::string& name, std::string h
   return Reader(t, name, std::move(header), name.empty() ? kTopKeys : kTableKeys.at(name), file);
 }
 
+constexpr Range kReplicas{1, 10000, true, true};
+// A campaign larger than this is a typo (a replicas or array far too long), not a plan: each run
+// takes minutes to days.
+constexpr double kMaxRuns = 100000;
+
 // -0 is 0: a run's "surface_tension=-0" would give the physics of 0 another id.
 double no_negative_zero(double x) { return x == 0 ? 0.0 : x; }
 std::vector<double> no_negative_zero(std::vector<double> v) {
@@ -45,6 +50,17 @@ std::vector<double> no_negative_zero(std::vector<double> v) {
 std::optional<double> no_negative_zero(std::optional<double> x) {
   if (x) *x = no_negative_zero(*x);
   return x;
+}
+
+// A value given twice in one array of [sweep] would make the same runs twice.
+void reject_repeats(const Reader& sw, std::string_view key, const std::vector<double>& values) {
+  for (std::size_t k = 1; k < values.size(); ++k)
+    for (std::size_t j = 0; j < k; ++j)
+      if (values[k] == values[j])
+        sw.fail(*sw.node(key)->as_array()->get(k), fmt::format("{}[{}]", key, k),
+                fmt::format("expected distinct values, got {:g} again (first as {}[{}]): the "
+                            "sweep would make the same runs twice",
+                            values[k], key, j));
 }
 
 bool is_study_path(std::string_view expr) {
@@ -101,8 +117,14 @@ std::string BondConvention::statement() const {
       gravity == "scene" ? "|gravity| of the base scene" : "given by the study");
 }
 
-StudySpec load_study(const std::string& path, const std::vector<std::string>& overrides) {
-  toml::table root = parse_toml(read_text_file(path, "study file"), path);
+StudySpec load_study(const std::string& path, const std::vector<std::string>& overrides,
+                     const SceneLimits& limits) {
+  return parse_study(read_text_file(path, "study file"), path, overrides, limits);
+}
+
+StudySpec parse_study(const std::string& text, const std::string& path,
+                      const std::vector<std::string>& overrides, const SceneLimits& limits) {
+  toml::table root = parse_toml(text, path);
   std::vector<std::string> scene_overrides;
   for (const auto& o : overrides) {
     if (is_study_path(o))
@@ -113,6 +135,7 @@ StudySpec load_study(const std::string& path, const std::vector<std::string>& ov
 
   StudySpec s;
   s.file = path;
+  s.scene_limits = limits;
   const Reader top = table_reader(root, "", "the study", path);
 
   // [study]
@@ -129,10 +152,23 @@ StudySpec load_study(const std::string& path, const std::vector<std::string>& ov
         fmt::format("expected a name of letters, digits, '_', '-' and '.', got \"{}\"", s.name));
   if (!st.node("base")) st.missing("base", " (the scene file every run starts from)");
   const std::string base = *st.maybe_string("base");
-  if (base.empty()) st.fail(*st.node("base"), "base", "expected a scene file's path, got \"\"");
+  if (base.empty() || base.find('\0') != std::string::npos)
+    st.fail(*st.node("base"), "base", fmt::format("expected a scene file's path, got {}", show(*st.node("base"))));
   s.base = std::filesystem::path(base).is_absolute()
                ? base
                : (std::filesystem::path(path).parent_path() / base).lexically_normal().string();
+  // Every run reads the base again: it must be a file, not a pipe or a device.
+  {
+    std::error_code ec;
+    const auto st_base = std::filesystem::status(s.base, ec);
+    if (!std::filesystem::is_regular_file(st_base))
+      st.fail(*st.node("base"), "base",
+              fmt::format("expected an existing scene file, got {} ({} {})", show(*st.node("base")),
+                          s.base,
+                          !std::filesystem::exists(st_base)        ? "does not exist"
+                          : std::filesystem::is_directory(st_base) ? "is a directory"
+                                                                   : "is not a regular file"));
+  }
   s.description = st.maybe_string("description").value_or("");
   const toml::array* set_a = nullptr;
   if (const toml::node* n = st.node("set")) {
@@ -164,7 +200,7 @@ StudySpec load_study(const std::string& path, const std::vector<std::string>& ov
   // The base scene, with `set`. Its messages locate themselves (a file position or the --set
   // expression); they are prefixed with the study key that led to them.
   try {
-    s.base_scene = load_scene(s.base, s.set);
+    s.base_scene = load_scene(s.base, s.set, s.scene_limits);
   } catch (const InputError& e) {
     const std::string what = e.what();
     if (set_a)
@@ -267,9 +303,12 @@ StudySpec load_study(const std::string& path, const std::vector<std::string>& ov
   check_v(sw, "v_shear");
   s.rho_p = sw.numbers("rho_p", kPositive);
   s.v_shear = sw.numbers("v_shear", kPositive);
+  for (auto [key, values] : {std::pair{"bond", &s.bond}, std::pair{"gamma", &s.gamma},
+                              std::pair{"rho_p", &s.rho_p}, std::pair{"v_shear", &s.v_shear}})
+    reject_repeats(sw, key, *values);
   if (s.rho_p.empty()) s.rho_p = {s.rho_base};
   if (s.v_shear.empty()) s.v_shear = {s.v_base};
-  s.replicas = static_cast<int>(sw.maybe_integer("replicas", Range{1, kInf}).value_or(1));
+  s.replicas = static_cast<int>(sw.maybe_integer("replicas", kReplicas).value_or(1));
 
   // The damping is rescaled through damping_an, which needs the base to give it (not a
   // restitution target) and no [[pair]] damping of the swept material that would stay fixed.
@@ -309,10 +348,18 @@ StudySpec load_study(const std::string& path, const std::vector<std::string>& ov
     p.rho_p = r.maybe_number("rho_p", kPositive).value_or(s.rho_base);
     p.v_shear = r.maybe_number("v_shear", kPositive).value_or(s.v_base);
     if (r.node("v_shear")) check_damping(r, *r.node("v_shear"), "v_shear", p.v_shear);
-    p.replicas = static_cast<int>(r.maybe_integer("replicas", Range{1, kInf}).value_or(s.replicas));
+    p.replicas = static_cast<int>(r.maybe_integer("replicas", kReplicas).value_or(s.replicas));
     s.points.push_back(p);
   }
   if (!product && s.points.empty()) sw.missing("bond", " (or 'gamma', or [[sweep.point]] tables)");
+  double runs = product ? static_cast<double>((s.bond.empty() ? s.gamma : s.bond).size()) *
+                              static_cast<double>(s.rho_p.size()) *
+                              static_cast<double>(s.v_shear.size()) * s.replicas
+                        : 0.0;
+  for (const SweepPoint& p : s.points) runs += p.replicas;
+  if (runs > kMaxRuns)
+    throw InputError(fmt::format("{}: sweep: expected at most {:g} runs, got {:g}", s.sweep_at,
+                                 kMaxRuns, runs));
   return s;
 }
 
@@ -345,6 +392,11 @@ std::vector<RunPlan> enumerate_runs(const StudySpec& s) {
       !s.base_scene.damping_sources[static_cast<std::size_t>(s.material_index)].from_restitution;
   std::vector<RunPlan> runs;
   std::map<std::string, std::size_t> seen;  // id -> index in runs
+  std::vector<const Candidate*> made_by;    // parallel to runs
+  auto describe = [](const RunPlan& p) {
+    return fmt::format("Bo = {}, gamma = {} N/m, rho_p = {} kg/m^3, v_shear = {} m/s, replica {}",
+                       p.bond, p.gamma, p.rho_p, p.v_shear, p.replica);
+  };
   for (const Candidate& c : candidates) {
     RunPlan p;
     p.origin = c.origin;
@@ -366,21 +418,24 @@ std::vector<RunPlan> enumerate_runs(const StudySpec& s) {
     if (cell) p.overrides.push_back(fmt::format("cell.seed={}", p.seed));
     p.overrides.push_back(fmt::format("simulation.seed={}", p.seed));
     try {
-      p.scene = load_scene(s.base, p.overrides);
+      p.scene = load_scene(s.base, p.overrides, s.scene_limits);
     } catch (const InputError& e) {
       throw InputError(fmt::format(
-          "{}: {}: the run (Bo = {}, gamma = {} N/m, rho_p = {} kg/m^3, v_shear = {} m/s, "
-          "replica {}) does not resolve: {}",
-          c.at, c.origin, p.bond, p.gamma, p.rho_p, p.v_shear, p.replica, e.what()));
+          "{}: {}: the run ({}) does not resolve: {}", c.at, c.origin, describe(p), e.what()));
     }
     p.damping_an = p.scene.materials[static_cast<std::size_t>(s.material_index)].damping_an;
     p.canonical = canonical_scene(p.scene);
     p.id = fmt::format("{:016x}", fnv1a64(p.canonical));
     if (auto it = seen.find(p.id); it != seen.end()) {
-      if (runs[it->second].canonical != p.canonical)
+      const RunPlan& q = runs[it->second];
+      if (q.canonical != p.canonical)
         throw std::logic_error(
             fmt::format("run id collision: {} names two different scenes", p.id));
-      continue;  // the same physics as an earlier run
+      // The same physics twice is a mistake in the study file (Bo 0 and gamma 0, a point that
+      // repeats the product): which one was meant is not for us to guess.
+      throw InputError(fmt::format(
+          "{}: {}: the run ({}) is the same run {} as {} ({}) at {}: remove one of them", c.at,
+          c.origin, describe(p), p.id, q.origin, describe(q), made_by[it->second]->at));
     }
 
     for (const auto& q : p.scene.particles) p.mobile_particles += q.fixed ? 0 : 1;
@@ -392,6 +447,7 @@ std::vector<RunPlan> enumerate_runs(const StudySpec& s) {
         static_cast<double>(p.mobile_particles) * (p.deposition_steps + p.shear_steps);
     p.index = static_cast<int>(runs.size());
     seen.emplace(p.id, runs.size());
+    made_by.push_back(&c);
     runs.push_back(std::move(p));
   }
   return runs;

@@ -34,6 +34,9 @@
 //
 // Bad input throws InputError with one line, "file:line:column: key: what was expected", as the
 // scene reader does; a scene error of a run (e.g. from `set`) names the study key it came from.
+// Refused besides what each key's comment says: an empty array, a value repeated in an array,
+// replicas above 10000, more than 100000 runs in all, a base that is not an existing file, and two
+// entries that resolve to the same run (the same id).
 #include <cstdint>
 #include <optional>
 #include <string>
@@ -91,16 +94,22 @@ struct StudySpec {
   int replicas = 1;
   std::vector<SweepPoint> points;
   std::string sweep_at;  // "file:line:column" of [sweep], for messages
+  SceneLimits scene_limits;  // for the base scene and every run's
 };
 
 // Reads and checks a study file and resolves its base scene. `overrides` are "PATH=VALUE"
 // expressions: a PATH in [study], [study.bond_convention] or [sweep] (e.g. "sweep.replicas=3",
 // "study.damping=fixed") replaces that key of the study file; any other PATH is a scene override
 // appended to study.set (e.g. "simulation.duration=0.5").
-StudySpec load_study(const std::string& path, const std::vector<std::string>& overrides = {});
+StudySpec load_study(const std::string& path, const std::vector<std::string>& overrides = {},
+                     const SceneLimits& limits = {});
+// The same from the file's text; `path` names it in messages and is what a relative base is
+// resolved against.
+StudySpec parse_study(const std::string& text, const std::string& path,
+                      const std::vector<std::string>& overrides = {}, const SceneLimits& limits = {});
 
 struct RunPlan {
-  int index = 0;          // 0, 1, ... in enumeration order, after duplicates are removed
+  int index = 0;          // 0, 1, ... in enumeration order
   std::string origin;     // "sweep" or "sweep.point[k]"
   double bond = 0;        // Bo, by the study's convention
   double gamma = 0;       // N/m
@@ -124,7 +133,7 @@ struct RunPlan {
 
 // Every run of the study: the product (outermost bond or gamma, then rho_p, then v_shear, then
 // the replicas), then the explicit points in file order with their replicas. A run whose resolved
-// scene (id) equals an earlier one's is left out.
+// scene (id) equals an earlier one's is an InputError naming both.
 std::vector<RunPlan> enumerate_runs(const StudySpec& spec);
 
 }  // namespace wetdem

@@ -450,6 +450,97 @@ TEST(Scene, DtAboveStabilityBound) {
   EXPECT_EQ(error_of(kScene, {"simulation.dt=" + suggested}), "(no error)");
 }
 
+// Values that pass their own range but leave no time step: the bound is 0 (a radius of 1e-300 m)
+// or the step count overflows (dt = 1e-300 s).
+TEST(Scene, NoStableTimeStep) {
+  EXPECT_EQ(error_of(kScene, {"particle.3.radius=1e-300"}),
+            "s.toml:2:6: simulation.dt: no stable time step: the stability bound is 0 s "
+            "(t_c,min/50 at 0.502 m/s); a size, density, modulus or speed is out of range");
+  EXPECT_EQ(error_of(kScene, {"simulation.dt=1e-300"}),
+            "--set simulation.dt=1e-300: simulation.dt: expected at most 9e+15 steps, got 0.002 s "
+            "/ 1e-300 s = 2e+297 steps");
+}
+
+TEST(Scene, SparseParticleIds) {
+  // The engine maps ids through a table of (max - min + 1) slots.
+  EXPECT_EQ(error_of(edit(kScene, "id = 5", "id = 5000")),
+            "s.toml:48:6: particle.id: expected ids spread over at most 4 N + 1024 = 1036 values "
+            "for N = 3 particles, got ids from 3 to 5000");
+  EXPECT_EQ(error_of(edit(edit(kScene, "id = 5", "id = 9223372036854775807"), "id = 3",
+                          "id = -9223372036854775808"),
+                     {"output.trace.0.particle=4"}),
+            "s.toml:48:6: particle.id: expected ids spread over at most 4 N + 1024 = 1036 values "
+            "for N = 3 particles, got ids from -9223372036854775808 to 9223372036854775807");
+  EXPECT_TRUE(ids_are_dense(-1, 1, 1));
+  EXPECT_TRUE(ids_are_dense(10, 10 + 4 * 3 + 1024, 3));
+  EXPECT_FALSE(ids_are_dense(10, 10 + 4 * 3 + 1025, 3));
+}
+
+// A generated cell: room for the bed between the walls, a bed at all, a size that can be built.
+const std::string kCell = R"([simulation]
+duration = 0.1
+
+[[material]]
+name = "beads"
+density = 2000
+effective_modulus = 5e6
+poisson_ratio = 0.3
+damping_an = 5e-6
+
+[cell]
+size_dp = [4, 6, 6]
+fill_height_dp = 2
+material = "beads"
+)";
+
+TEST(Scene, CellOutOfRange) {
+  EXPECT_EQ(error_of(kCell), "(no error)");
+  // Rough walls: a glued layer of diameter_max = 1.24/1.035 d_p on each side and a grain between
+  // them, 4 x 1.198 = 4.79 d_p.
+  EXPECT_EQ(error_of(kCell, {"cell.size_dp=[4, 4.7, 6]"}),
+            "--set cell.size_dp=[4, 4.7, 6]: cell.size_dp[1]: expected a width of at least 4.79 "
+            "d_p (room for a grain of diameter_max between the glued wall layers), got 4.7");
+  EXPECT_EQ(error_of(kCell, {"cell.walls=flat", "cell.size_dp=[4, 2, 6]"}),
+            "--set cell.size_dp=[4, 2, 6]: cell.size_dp[1]: expected a width of at least 2.4 d_p "
+            "(room for a grain of diameter_max), got 2");
+  EXPECT_EQ(error_of(edit(kCell, "fill_height_dp = 2", "fill_height_dp = 1e-6")),
+            "s.toml:13:18: cell.fill_height_dp: expected a bed of at least one particle, got none "
+            "at fill_height_dp = 1e-06 and packing_efficiency = 0.64");
+  EXPECT_EQ(error_of(edit(kCell, "fill_height_dp = 2", "fill_height_dp = 7")),
+            "s.toml:13:18: cell.fill_height_dp: expected a fill height <= the box height "
+            "size_dp[2] = 6, got 7");
+  EXPECT_EQ(error_of(kCell, {"cell.packing_efficiency=0.75"}),
+            "--set cell.packing_efficiency=0.75: cell.packing_efficiency: expected a number in (0, "
+            "0.74], got 0.75");
+  // 1e6^3 d_p would take terabytes: refused before anything is generated.
+  const std::string big = error_of(kCell, {"cell.size_dp=[1e6, 1e6, 1e6]"});
+  EXPECT_EQ(big.rfind("--set cell.size_dp=[1e6, 1e6, 1e6]: cell.size_dp: expected a cell of at "
+                      "most 1e+08 particles, got about ",
+                      0),
+            0u)
+      << big;
+  // The limit is the caller's: the estimate for this cell is about 40 particles.
+  try {
+    parse_scene(kCell, "s.toml", {}, SceneLimits{10});
+    ADD_FAILURE() << "no error";
+  } catch (const InputError& e) {
+    EXPECT_EQ(std::string(e.what()).rfind("s.toml:12:11: cell.size_dp: expected a cell of at most "
+                                          "10 particles, got about ",
+                                          0),
+              0u)
+        << e.what();
+  }
+  EXPECT_EQ(error_of(kCell, {"cell.v_shear=1e300"}),
+            "s.toml:1:1: simulation.dt: no stable time step: the stability bound is 0 s "
+            "(t_c,min/50 at 1e+300 m/s); a size, density, modulus or speed is out of range");
+  const std::string steps = error_of(kCell, {"cell.deposition.max_duration=1e300"});
+  EXPECT_EQ(steps.rfind("--set cell.deposition.max_duration=1e300: cell.deposition.max_duration: "
+                        "expected at most 9e+15 steps, got 1e+300 s / ",
+                        0),
+            0u)
+      << steps;
+}
+
 TEST(Scene, LoadScene) {
   // A file that cannot be read.
   EXPECT_THROW(

@@ -186,15 +186,27 @@ replicas = 2
             static_cast<double>(mobile) * (r.deposition_steps + r.shear_steps));
 }
 
-TEST(Study, DuplicatesAreRemoved) {
+// The same run twice is refused, naming both places: a value repeated in an array, and a point
+// that resolves to a run of the product (here Bo 0, which is gamma 0).
+TEST(Study, CollisionsAreRefused) {
   StudyFile f(R"([study]
 name = "dup"
 base = "{base}"
 [sweep]
-gamma = [0, 0.02, 0.0, 0.02]
-rho_p = [2000, 2000.0]
-[[sweep.point]]
-gamma = 0.02
+gamma = [0, 0.02, 0.0]
+)");
+  EXPECT_EQ(error_of(f.path()),
+            f.path() + ":5:19: sweep.gamma[2]: expected distinct values, got 0 again (first as "
+                       "gamma[0]): the sweep would make the same runs twice");
+  EXPECT_EQ(error_of(f.path(), {"sweep.gamma=[0.02]", "sweep.rho_p=[2000, 2000.0]"}),
+            "--set sweep.rho_p=[2000, 2000.0]: sweep.rho_p[1]: expected distinct values, got 2000 "
+            "again (first as rho_p[0]): the sweep would make the same runs twice");
+
+  StudyFile g(R"([study]
+name = "dup"
+base = "{base}"
+[sweep]
+gamma = [0, 0.02]
 [[sweep.point]]
 gamma = 0.04
 replicas = 2
@@ -203,17 +215,46 @@ bond = 0
 rho_p = 2000
 v_shear = 0.016
 )");
-  const auto runs = enumerate_runs(load_study(f.path()));
-  // Product: gamma 0 and 0.02 at 2000 kg/m^3; the first point repeats gamma 0.02, the second adds
-  // two replicas at 0.04, the third (Bo 0 is gamma 0) repeats the first run.
+  const StudySpec s = load_study(g.path());
+  try {
+    enumerate_runs(s);
+    ADD_FAILURE() << "no error";
+  } catch (const InputError& e) {
+    const std::string id = enumerate_runs(load_study(g.path(), {"sweep.gamma=[0.02]"}))[3].id;
+    EXPECT_EQ(std::string(e.what()),
+              g.path() + ":9:1: sweep.point[1]: the run (Bo = 0, gamma = 0 N/m, rho_p = 2000 "
+                         "kg/m^3, v_shear = 0.016 m/s, replica 0) is the same run " +
+                  id + " as sweep (Bo = 0, gamma = 0 N/m, rho_p = 2000 kg/m^3, v_shear = 0.016 "
+                       "m/s, replica 0) at " +
+                  g.path() + ":4:1: remove one of them");
+  }
+  // Without the repeat: four runs, the point's replicas with their own seeds.
+  const auto runs = enumerate_runs(load_study(g.path(), {"sweep.gamma=[0.02]"}));
   ASSERT_EQ(runs.size(), 4u);
-  EXPECT_EQ(runs[0].gamma, 0.0);
-  EXPECT_EQ(runs[1].gamma, 0.02);
-  EXPECT_EQ(runs[2].gamma, 0.04);
-  EXPECT_EQ(runs[2].replica, 0);
-  EXPECT_EQ(runs[3].replica, 1);
-  EXPECT_EQ(runs[3].index, 3);
-  EXPECT_EQ(runs[3].origin, "sweep.point[1]");
+  EXPECT_EQ(runs[0].gamma, 0.02);
+  EXPECT_EQ(runs[1].gamma, 0.04);
+  EXPECT_EQ(runs[1].replica, 0);
+  EXPECT_EQ(runs[2].replica, 1);
+  EXPECT_EQ(runs[2].index, 2);
+  EXPECT_EQ(runs[2].origin, "sweep.point[0]");
+  EXPECT_EQ(runs[3].gamma, 0.0);
+}
+
+// Sizes that are typos, not plans: refused before any run is resolved.
+TEST(Study, TooManyRuns) {
+  StudyFile f(R"([study]
+name = "big"
+base = "{base}"
+[sweep]
+gamma = [0, 0.02]
+rho_p = [2000, 850]
+v_shear = [0.016, 0.16]
+)");
+  EXPECT_EQ(error_of(f.path(), {"sweep.replicas=100000"}),
+            "--set sweep.replicas=100000: sweep.replicas: expected an integer in [1, 10000], got "
+            "100000");
+  EXPECT_EQ(error_of(f.path(), {"sweep.replicas=10000", "sweep.gamma=[0, 0.02, 0.04]"}),
+            f.path() + ":4:1: sweep: expected at most 100000 runs, got 120000");
 }
 
 TEST(Study, DampingScalesWithTheShearSpeed) {
@@ -260,7 +301,7 @@ gamma = [0, 0.02]
   EXPECT_EQ(error_of(f.path(), {"sweep.replica=3"}),
             "--set sweep.replica=3: unknown key 'replica' in [sweep] (did you mean 'replicas'?)");
   EXPECT_EQ(error_of(f.path(), {"sweep.replicas=0"}),
-            "--set sweep.replicas=0: sweep.replicas: expected an integer >= 1, got 0");
+            "--set sweep.replicas=0: sweep.replicas: expected an integer in [1, 10000], got 0");
 }
 
 // Messages: one line, file:line:column at the offending key or value (counted from the texts).
@@ -390,14 +431,20 @@ gamma = [0]
 )"),
             "study.toml:4:33: study.set[1]: --set simulation.durtion=2: unknown key 'durtion' in "
             "[simulation] (did you mean 'duration'?)");
-  EXPECT_EQ(error(R"([study]
-name = "x"
-base = "no_such_scene.toml"
-[sweep]
-gamma = [0]
-)")
-                .substr(0, 30),
-            "study.toml:3:8: study.base: /t");  // "...: <dir>/no_such_scene.toml: cannot read"
+  {
+    StudyFile f("[study]\nname = \"x\"\nbase = \"no_such_scene.toml\"\n[sweep]\ngamma = [0]\n");
+    const std::string dir = fs::path(f.path()).parent_path().string();
+    EXPECT_EQ(error_of(f.path()),
+              f.path() + ":3:8: study.base: expected an existing scene file, got "
+                         "\"no_such_scene.toml\" (" +
+                  dir + "/no_such_scene.toml does not exist)");
+    EXPECT_EQ(error_of(f.path(), {"study.base='/dev/null'"}),
+              "--set study.base='/dev/null': study.base: expected an existing scene file, got "
+              "\"/dev/null\" (/dev/null is not a regular file)");
+    EXPECT_EQ(error_of(f.path(), {"study.base='" + dir + "'"}),
+              "--set study.base='" + dir + "': study.base: expected an existing scene file, got \"" +
+                  dir + "\" (" + dir + " is a directory)");
+  }
   EXPECT_EQ(error("[study]\nname = \"x\"\nbase = \"{base}\"\n"),
             "study.toml:1:1: sweep: missing required table [sweep]");
 }
