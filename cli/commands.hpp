@@ -98,6 +98,8 @@ struct StudyOptions {
   bool retry_failed = false;
   bool quiet = false;
   std::string out;  // report: the HTML file (default DIR/report/report.html)
+  std::string run;  // status: only this run id
+  std::string usage;  // the usage line of the subcommand given, for messages about misuse
 };
 
 // `wetdem study`: cli/study_command.cpp.
@@ -106,5 +108,9 @@ int study_command(const StudyOptions& options);
 
 // "wetdem run 'a b'": argv joined with POSIX shell quoting where a word needs it.
 std::string shell_join(int argc, const char* const* argv);
+
+// "Usage: wetdem study status [OPTIONS] dir" and a line that points to --help, for messages
+// about misuse (exit code 2).
+std::string usage_lines(const CLI::App& command);
 
 }  // namespace wetdem::cli

@@ -1,13 +1,16 @@
 // The `wetdem` binary: subcommands over the engine and the run store. Exit codes in
 // cli/commands.hpp; every command-line error exits with 2, --help and --version with 0.
 #include <fmt/format.h>
+#include <fmt/ranges.h>
 
 #include <CLI/CLI.hpp>
+#include <algorithm>
 #include <cstdio>
 #include <exception>
 #include <iostream>
 #include <stdexcept>
 #include <string>
+#include <vector>
 
 #include "cli/commands.hpp"
 #include "db/run_file.hpp"
@@ -37,6 +40,14 @@ std::string shell_join(int argc, const char* const* argv) {
     out += '\'';
   }
   return out;
+}
+
+std::string usage_lines(const CLI::App& command) {
+  std::string name = command.get_name();
+  for (const CLI::App* p = command.get_parent(); p; p = p->get_parent()) name = p->get_name() + " " + name;
+  std::string usage = CLI::Formatter().make_usage(&command, name);
+  while (!usage.empty() && usage.back() == '\n') usage.pop_back();
+  return fmt::format("{}\nRun '{} --help' for more information.", usage, name);
 }
 
 CLI::App* add_export_command(CLI::App& app, ExportOptions& o) {
@@ -112,6 +123,19 @@ int main(int argc, char** argv) {
                  "wetdem: unknown subcommand '%s' (the subcommands are run, study, export, bench and snapshot)\n%s",
                  argv[1], app.help().c_str());
     return kExitBadInput;
+  }
+
+  // Likewise for `wetdem study SUBCOMMAND`.
+  if (argc > 2 && argv[1] == study_cmd->get_name() && argv[2][0] != '-') {
+    std::vector<std::string> names;
+    for (const CLI::App* sub : study_cmd->get_subcommands([](const CLI::App*) { return true; }))
+      names.push_back(sub->get_name());
+    if (std::find(names.begin(), names.end(), argv[2]) == names.end()) {
+      std::fprintf(stderr, "wetdem: unknown subcommand 'study %s' (the study subcommands are %s)\n%s\n",
+                   argv[2], fmt::format("{}", fmt::join(names, ", ")).c_str(),
+                   usage_lines(*study_cmd).c_str());
+      return kExitBadInput;
+    }
   }
 
   try {

@@ -1,12 +1,15 @@
 // `wetdem study plan|run|status|results`: a study file in, a campaign of runs out (study/).
 // `wetdem study submit|worker|collect`: the same campaign on a Slurm cluster (study/slurm.hpp).
 #include <fmt/format.h>
+#include <fmt/ranges.h>
 
 #include <CLI/CLI.hpp>
 #include <cmath>
 #include <cstdio>
+#include <algorithm>
 #include <filesystem>
 #include <iostream>
+#include <optional>
 #include <set>
 #include <string>
 
@@ -27,6 +30,48 @@ namespace {
 constexpr double kPlanParticleStepsPerCoreSecond = 4e6;
 
 std::string catalogue_path(const std::string& dir) { return (fs::path(dir) / "catalogue.sqlite").string(); }
+
+// Misuse of the command line: the message, then the subcommand's usage; exit code 2.
+int misuse(const StudyOptions& o, const std::string& what) {
+  std::fprintf(stderr, "wetdem: %s\n%s\n", what.c_str(), o.usage.c_str());
+  return kExitBadInput;
+}
+
+// Why DIR is not a study directory (one that holds catalogue.sqlite), if it is not. Nothing is
+// created: opening a catalogue that is not there would make an empty one.
+std::optional<std::string> not_a_study_dir(const std::string& dir) {
+  std::error_code ec;
+  if (!fs::exists(dir, ec)) return fmt::format("{}: no such study directory", dir);
+  if (!fs::is_directory(dir, ec)) return fmt::format("{}: not a directory", dir);
+  if (!fs::exists(catalogue_path(dir), ec))
+    return fmt::format("{}: not a study directory (no catalogue.sqlite in it)", dir);
+  return std::nullopt;
+}
+
+// `study run` and `submit` make DIR (and its parents) unless it is there: a file in its place is
+// misuse. (An existing directory without a catalogue is allowed: a manager killed right after
+// making it leaves one.)
+std::optional<std::string> not_a_new_study_dir(const std::string& dir) {
+  std::error_code ec;
+  if (dir.empty() || fs::is_directory(dir, ec) || !fs::exists(dir, ec)) return std::nullopt;
+  return fmt::format("{}: not a directory", dir);
+}
+
+// --study NAME and --run ID must name what the catalogue holds.
+std::optional<std::string> unknown_selection(const StudyOptions& o, const Catalogue& cat) {
+  const std::vector<std::string> studies = cat.studies();
+  if (!o.study.empty() && std::find(studies.begin(), studies.end(), o.study) == studies.end())
+    return fmt::format("{}: no study '{}' (the directory holds {})", o.dir, o.study,
+                       studies.empty() ? std::string("none") : fmt::format("{}", fmt::join(studies, ", ")));
+  if (!o.run.empty()) {
+    bool found = false;
+    for (const CatalogueRun& r : cat.runs(o.study)) found = found || r.id == o.run;
+    if (!found)
+      return fmt::format("{}: no run '{}'{} (`wetdem study status {}` lists the ids)", o.dir, o.run,
+                         o.study.empty() ? "" : " in study '" + o.study + "'", o.dir);
+  }
+  return std::nullopt;
+}
 
 std::string csv_number(double v) { return std::isfinite(v) ? fmt::format("{}", v) : std::string("nan"); }
 
@@ -61,14 +106,12 @@ int plan(const StudyOptions& o) {
 }
 
 int status(const StudyOptions& o) {
-  if (!fs::exists(catalogue_path(o.dir))) {
-    std::fprintf(stderr, "wetdem: %s: no study catalogue (catalogue.sqlite) here\n", o.dir.c_str());
-    return kExitBadInput;
-  }
+  if (const auto why = not_a_study_dir(o.dir)) return misuse(o, *why);
   // What batch workers wrote is folded in first; squeue only tells which tasks wait or run.
   QueueView queue;
   {
     Catalogue cat = Catalogue::open(catalogue_path(o.dir));
+    if (const auto why = unknown_selection(o, cat)) return misuse(o, *why);
     std::vector<std::string> jobs;
     for (const CatalogueRun& r : cat.runs())
       if (r.status != "done" && !r.slurm_job.empty()) jobs.push_back(r.slurm_job);
@@ -79,11 +122,15 @@ int status(const StudyOptions& o) {
   for (const std::string& study : cat.studies()) {
     if (!o.study.empty() && study != o.study) continue;
     const auto runs = cat.runs(study);
+    if (!o.run.empty() &&
+        std::none_of(runs.begin(), runs.end(), [&](const CatalogueRun& r) { return r.id == o.run; }))
+      continue;
     std::map<std::string, int> count;
     std::printf("study %s: %zu runs\n", study.c_str(), runs.size());
     std::printf("%-16s %9s %9s %7s %7s %-12s %-11s %6s %10s %8s %8s  %s\n", "id", "Bo", "gamma", "rho_p", "V",
                 "status", "phase", "done%", "t", "attempts", "wall_s", "note");
     for (const CatalogueRun& r : runs) {
+      if (!o.run.empty() && r.id != o.run) continue;
       std::string st = r.status, note = r.failure;
       const std::string queued = st == "done" ? std::string() : queue.active(r.slurm_job);
       // "running" with nobody holding the lock (nor Slurm running its task): its manager or
@@ -117,10 +164,7 @@ int status(const StudyOptions& o) {
 }
 
 int collect(const StudyOptions& o) {
-  if (!fs::exists(catalogue_path(o.dir))) {
-    std::fprintf(stderr, "wetdem: %s: no study catalogue (catalogue.sqlite) here\n", o.dir.c_str());
-    return kExitBadInput;
-  }
+  if (const auto why = not_a_study_dir(o.dir)) return misuse(o, *why);
   const CollectSummary s = collect_study(o.dir);
   std::printf("collected %s: %d run(s) with worker records, %d attempt(s) recorded or updated (%d done, "
               "%d failed, %d interrupted)\n",
@@ -129,6 +173,7 @@ int collect(const StudyOptions& o) {
 }
 
 int submit(const StudyOptions& o) {
+  if (const auto why = not_a_new_study_dir(o.dir)) return misuse(o, *why);
   SubmitOptions s;
   s.study_file = o.file;
   s.sets = o.sets;
@@ -147,6 +192,7 @@ int submit(const StudyOptions& o) {
 }
 
 int worker(const StudyOptions& o) {
+  if (const auto why = not_a_study_dir(o.dir)) return misuse(o, *why);
   WorkerOptions w;
   w.dir = o.dir;
   w.tasks = o.tasks;
@@ -158,11 +204,9 @@ int worker(const StudyOptions& o) {
 }
 
 int results(const StudyOptions& o) {
-  if (!fs::exists(catalogue_path(o.dir))) {
-    std::fprintf(stderr, "wetdem: %s: no study catalogue (catalogue.sqlite) here\n", o.dir.c_str());
-    return kExitBadInput;
-  }
+  if (const auto why = not_a_study_dir(o.dir)) return misuse(o, *why);
   Catalogue cat = Catalogue::open(catalogue_path(o.dir));
+  if (const auto why = unknown_selection(o, cat)) return misuse(o, *why);
   struct Row {
     std::string study;
     CatalogueRun run;
@@ -198,10 +242,8 @@ int results(const StudyOptions& o) {
 
 // `study report`: reports/report.hpp.
 int report(const StudyOptions& o) {
-  if (!fs::exists(catalogue_path(o.dir))) {
-    std::fprintf(stderr, "wetdem: %s: no study catalogue (catalogue.sqlite) here\n", o.dir.c_str());
-    return kExitBadInput;
-  }
+  if (const auto why = not_a_study_dir(o.dir)) return misuse(o, *why);
+  if (const auto why = unknown_selection(o, Catalogue::open(catalogue_path(o.dir)))) return misuse(o, *why);
   ReportOptions r;
   r.dir = o.dir;
   r.out = o.out;
@@ -357,6 +399,8 @@ CLI::App* add_study_command(CLI::App& app, StudyOptions& o) {
   CLI::App* s = study->add_subcommand("status", "Each run's state and progress");
   s->add_option("dir", o.dir, "Study directory")->required()->type_name("DIR");
   s->add_option("--study", o.study, "Only this study of the directory")->type_name("NAME");
+  s->add_option("--run", o.run, "Only this run (its id, as `study plan` and `study status` print it)")
+      ->type_name("ID");
   s->callback([&o] { o.action = "status"; });
 
   CLI::App* c = study->add_subcommand("results", "The runs' scalar results as CSV on stdout");
@@ -373,6 +417,9 @@ CLI::App* add_study_command(CLI::App& app, StudyOptions& o) {
   rep->callback([&o] { o.action = "report"; });
 
   add_batch_commands(*study, o);
+  // Each subcommand's usage line, for the messages about misuse.
+  for (CLI::App* sub : study->get_subcommands([](CLI::App*) { return true; }))
+    sub->preparse_callback([&o, sub](std::size_t) { o.usage = usage_lines(*sub); });
   return study;
 }
 
@@ -385,6 +432,7 @@ int study_command(const StudyOptions& o) {
     if (o.action == "submit") return submit(o);
     if (o.action == "worker") return worker(o);
     if (o.action == "collect") return collect(o);
+    if (const auto why = not_a_new_study_dir(o.dir)) return misuse(o, *why);
     CampaignOptions c;
     c.study_file = o.file;
     c.sets = o.sets;

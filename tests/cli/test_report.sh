@@ -112,7 +112,7 @@ P=$T/partial/report/report.html
 # --- bad input ----------------------------------------------------------------------------------
 "$WETDEM" study report "$T/none" 2>"$T/rep5.err"
 rc=$?
-[ $rc -eq 2 ] && grep -q "no study catalogue" "$T/rep5.err" && ok "no catalogue: exit 2" || bad "no catalogue: rc $rc $(cat "$T/rep5.err")"
+[ $rc -eq 2 ] && grep -q "no such study directory" "$T/rep5.err" && ok "no catalogue: exit 2" || bad "no catalogue: rc $rc $(cat "$T/rep5.err")"
 
 echo "report tests: $fails failed"
 [ $fails -eq 0 ]
