@@ -15,6 +15,24 @@ option(WETDEM_BENCH "Build the benchmarks" ON)
 # The engine is built for the machine it runs on (as HPC codes usually are); turn this off to
 # build a binary for another x86-64 machine.
 option(WETDEM_NATIVE "Optimise for this machine's CPU (-march=native)" ON)
+# Checked builds (scripts/run-sanitizers.sh, scripts/run-fuzz.sh): every target, tests included,
+# with AddressSanitizer and UndefinedBehaviorSanitizer; an undefined-behaviour report aborts.
+option(WETDEM_SANITIZE "Build with -fsanitize=address,undefined" OFF)
+# libFuzzer targets over the scene and study readers (tests/fuzz/); clang only, implies
+# WETDEM_SANITIZE and instruments every target for coverage.
+option(WETDEM_FUZZ "Build the libFuzzer targets (clang)" OFF)
+
+if(WETDEM_FUZZ AND NOT CMAKE_CXX_COMPILER_ID STREQUAL "Clang")
+  message(FATAL_ERROR "WETDEM_FUZZ needs clang (libFuzzer): -DCMAKE_CXX_COMPILER=clang++ -DCMAKE_C_COMPILER=clang")
+endif()
+if(WETDEM_SANITIZE OR WETDEM_FUZZ)
+  add_compile_options(-fsanitize=address,undefined -fno-sanitize-recover=undefined
+    -fno-omit-frame-pointer)
+  add_link_options(-fsanitize=address,undefined)
+endif()
+if(WETDEM_FUZZ)
+  add_compile_options(-fsanitize=fuzzer-no-link)
+endif()
 
 # Everything comes from Debian packages (scripts/install-deps.sh); nothing is downloaded.
 find_package(OpenMP REQUIRED)
@@ -68,9 +86,12 @@ endif()
 # floating-point exceptions (they are never enabled): the same results, and the branch-free
 # contact batch (engine/contact/batch.hpp) may compute both sides of a select, so it vectorises.
 target_compile_options(wetdem_engine PRIVATE -fno-math-errno -fno-trapping-math)
-# The contact batch: pre-allocation instruction scheduling (see engine/contact/batch.cpp).
-set_source_files_properties(engine/contact/batch.cpp PROPERTIES
-  COMPILE_OPTIONS "-fschedule-insns;-fsched-pressure")
+# The contact batch: pre-allocation instruction scheduling (see engine/contact/batch.cpp); GCC's
+# flags (clang builds only the fuzz targets).
+if(CMAKE_CXX_COMPILER_ID STREQUAL "GNU")
+  set_source_files_properties(engine/contact/batch.cpp PROPERTIES
+    COMPILE_OPTIONS "-fschedule-insns;-fsched-pressure")
+endif()
 target_link_libraries(wetdem_engine PUBLIC OpenMP::OpenMP_CXX tomlplusplus::tomlplusplus fmt::fmt
   GSL::gsl PRIVATE wetdem_warnings)
 
@@ -116,4 +137,7 @@ if(WETDEM_TESTS)
 endif()
 if(WETDEM_BENCH)
   add_subdirectory(bench)
+endif()
+if(WETDEM_FUZZ)
+  add_subdirectory(tests/fuzz)
 endif()

@@ -61,6 +61,12 @@ add_test(NAME cli COMMAND bash ${CMAKE_CURRENT_SOURCE_DIR}/cli/test_cli.sh $<TAR
          ${CMAKE_SOURCE_DIR})
 set_tests_properties(cli PROPERTIES LABELS cli)
 
+# Bad input end to end: every class of bad scene, study and command line exits 2 with its exact
+# one-line message (or the usage line), and nothing is written (a few seconds).
+add_test(NAME bad_input COMMAND bash ${CMAKE_CURRENT_SOURCE_DIR}/cli/test_bad_input.sh
+         $<TARGET_FILE:wetdem> ${CMAKE_SOURCE_DIR})
+set_tests_properties(bad_input PROPERTIES LABELS cli TIMEOUT 120)
+
 # wetdem study end to end: plan, a SIGTERM'd run resumed, a SIGKILL'd campaign resumed by two
 # managers, compared bit for bit with an uninterrupted campaign (a few minutes on 2 cores).
 add_test(NAME study COMMAND bash ${CMAKE_CURRENT_SOURCE_DIR}/cli/test_study.sh $<TARGET_FILE:wetdem>
