@@ -136,7 +136,9 @@ StateArchive round_trip(const StateArchive& ar, const std::string& file) {
 }
 
 bool same_bits(const std::vector<double>& a, const std::vector<double>& b) {
-  return a.size() == b.size() && std::memcmp(a.data(), b.data(), a.size() * sizeof(double)) == 0;
+  // memcmp of an empty vector's data() (null) is undefined, even for 0 bytes (UBSan).
+  return a.size() == b.size() &&
+         (a.empty() || std::memcmp(a.data(), b.data(), a.size() * sizeof(double)) == 0);
 }
 
 template <class T>
@@ -155,8 +157,10 @@ template <class T>
 void expect_same_array(const std::vector<T>& a, const std::vector<T>& b, const std::string& what) {
   ASSERT_EQ(a.size(), b.size()) << what;
   EXPECT_EQ(max_abs_diff(a, b), 0.0) << what;
-  EXPECT_EQ(0, std::memcmp(a.data(), b.data(), a.size() * sizeof(T)))
-      << what << ": not bitwise equal";
+  if (!a.empty()) {  // memcmp of data() == nullptr is undefined, even for 0 bytes
+    EXPECT_EQ(0, std::memcmp(a.data(), b.data(), a.size() * sizeof(T)))
+        << what << ": not bitwise equal";
+  }
 }
 
 void expect_same_history(const std::vector<ContactHistory>& a, const std::vector<ContactHistory>& b,
