@@ -14,6 +14,7 @@ pkgs=(
   libbenchmark-dev         # bench/
   librsvg2-bin             # rsvg-convert: the report's figures as PNG (wetdem study report)
   chromium                 # headless rendering of the report in its test (tests/cli/test_report.sh)
+  clang libclang-rt-dev libomp-dev  # libFuzzer targets of the readers (scripts/run-fuzz.sh)
 )
 missing=()
 for p in "${pkgs[@]}"; do
