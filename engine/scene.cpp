@@ -27,6 +27,19 @@ double sphere_mass(double density, double r) {
 
 }  // namespace
 
+double neighbor_skin(const Scene& s) {
+  if (s.skin) return *s.skin;
+  double r_sum = 0;
+  for (const auto& p : s.particles) r_sum += p.radius;
+  return s.particles.empty() ? 0.0 : 0.2 * r_sum / static_cast<double>(s.particles.size());
+}
+
+double interaction_range(const Scene& s) {
+  double r_max = 0;
+  for (const auto& p : s.particles) r_max = std::max(r_max, p.radius);
+  return 2.0 * r_max + neighbor_skin(s) + build_pair_table(s.materials, s.pairs).max_rupture_distance();
+}
+
 TimestepBound stability_bound(const Scene& s, std::optional<double> speed) {
   // The characteristic impact speed: relative speeds of the particles as given, wall speeds, and
   // the free fall over the scene's extent along gravity.

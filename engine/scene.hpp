@@ -141,6 +141,12 @@ Scene load_scene(const std::string& path, const std::vector<std::string>& overri
 Scene parse_scene(const std::string& text, const std::string& name,
                   const std::vector<std::string>& overrides = {}, const SceneLimits& limits = {});
 
+// The Verlet skin the engine uses: simulation.skin, or 0.2 of the mean particle radius.
+double neighbor_skin(const Scene& scene);
+// How far a particle reaches: 2 R_max + s_c + skin (s_c the longest bridge). A periodic length
+// must exceed twice this, or a grain would meet its own image.
+double interaction_range(const Scene& scene);
+
 // Particle ids need not start at 0 nor be contiguous, but the engine maps them through a table
 // of (max - min + 1) slots: ids may spread over at most 4 N + 1024 values for N particles.
 inline bool ids_are_dense(std::int64_t lo, std::int64_t hi, std::size_t n) {

@@ -606,6 +606,27 @@ Scene build(const toml::table& root, const std::string& file, const SceneLimits&
     }
   }
 
+  // A grain must not meet its own periodic image (engine/system.cpp checks the same).
+  if (s.periodic[0] || s.periodic[1] || s.periodic[2]) {
+    const double range = interaction_range(s);
+    for (int k = 0; k < 3; ++k) {
+      const double len = s.domain_max[k] - s.domain_min[k];
+      if (!s.periodic[static_cast<std::size_t>(k)] || len > 2.0 * range) continue;
+      const std::string what = fmt::format(
+          "expected a periodic length along {} of more than twice the interaction range, 2 (2 "
+          "R_max + s_c + skin) = {:.6g} m, got {:.6g} m",
+          "xyz"[k], 2.0 * range, len);
+      if (cell_t) {
+        const Reader r = sub(*cell_t, "cell", false);
+        const toml::node* n = r.node("size_dp");
+        r.fail(n ? *n->as_array()->get(static_cast<std::size_t>(k)) : r.table(),
+               fmt::format("size_dp[{}]", k), what);
+      }
+      const Reader dom = sub(*root["domain"].as_table(), "domain", false);
+      dom.fail(*dom.node("max"), "max", what);
+    }
+  }
+
   if (s.stop_when_stationary && (!s.cell || !s.series))
     sim.fail(*sim.node("stop_when_stationary"), "stop_when_stationary",
              "needs a [cell] and [output.series] (it watches A/A0 and the band's volume fraction)");

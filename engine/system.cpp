@@ -54,13 +54,7 @@ System::System(const Scene& scene, int threads)
     walls_.push_back(std::move(w));
   }
 
-  double r_sum = 0, r_max = 0;
-  for (double r : p_.r) {
-    r_sum += r;
-    r_max = std::max(r_max, r);
-  }
-  const double r_mean = p_.size() ? r_sum / static_cast<double>(p_.size()) : 0.0;
-  skin_ = scene.skin ? *scene.skin : 0.2 * r_mean;
+  skin_ = neighbor_skin(scene);
   reach_ = skin_ + table_.max_rupture_distance();
 
   bool rolling = table_.any_rolling(), capillary = table_.any_bridges();
@@ -78,13 +72,16 @@ System::System(const Scene& scene, int threads)
   for (int k = 0; k < 3; ++k) periodic = periodic || scene.periodic[k];
   if (periodic) {
     box_ = Box(scene.periodic, scene.domain_min, scene.domain_max);
+    // The scene reader refuses such a scene with its place in the file; this is for scenes
+    // made in code.
     const char* axis = "xyz";
+    const double range = interaction_range(scene);
     for (int k = 0; k < 3; ++k)
-      if (box_.periodic[k] && box_.len[k] <= 2.0 * (2.0 * r_max + reach_))
+      if (box_.periodic[k] && box_.len[k] <= 2.0 * range)
         throw InputError(fmt::format(
             "{}: domain: the periodic length along {} ({:g} m) must exceed twice the interaction "
             "range 2 (2 R_max + s_c + skin) = {:g} m",
-            scene.file, axis[k], box_.len[k], 2.0 * (2.0 * r_max + reach_)));
+            scene.file, axis[k], box_.len[k], 2.0 * range));
     for (auto& x : p_.x) box_.wrap(x);
   }
 

@@ -207,6 +207,14 @@ scene "scene: a cell too large to build" cell.toml "size_dp = [10, 12, 12]" "siz
   "wetdem: v.toml:12:11: cell.size_dp: expected a cell of at most 1e+08 particles, got about 1.15e+13 (2.09e+12 glued, 9.41e+12 in the bed)"
 scene "scene: a cell without a bed" cell.toml "fill_height_dp = 8" "fill_height_dp = 1e-9" \
   "wetdem: v.toml:13:18: cell.fill_height_dp: expected a bed of at least one particle, got none at fill_height_dp = 1e-09 and packing_efficiency = 0.64"
+scene "~scene: a cell shorter than its periodic images allow" cell.toml "size_dp = [10, 12, 12]" "size_dp = [0.5, 12, 12]" \
+  "wetdem: v.toml:12:12: cell.size_dp\[0\]: expected a periodic length along x of more than twice the interaction range, 2 (2 R_max + s_c + skin) = 0.00[0-9]* m, got 0.0005175 m"
+scene "scene: a periodic domain shorter than the interaction range" drop.toml "[[material]]" "[domain]
+min = [0, -1, -1]
+max = [1e-3, 1, 1]
+
+[[material]]" "wetdem: v.toml:8:7: domain.max: expected a periodic length along x of more than twice the interaction range, 2 (2 R_max + s_c + skin) = 0.0022 m, got 0.001 m" \
+  --set "simulation.periodic=[true, false, false]"
 scene "~scene: dt above the stability bound" drop.toml "dt = 1e-6" "dt = 1e-3" \
   "wetdem: v.toml:2:6: simulation.dt: 0.001 s is above the stability bound [0-9].[0-9][0-9]e-06 s (t_c,min/50 at 0.2 m/s); use dt <= [0-9].[0-9][0-9]e-06"
 scene "~scene: deposition dt above its bound" cell.toml "max_duration = 0.001" "max_duration = 0.001

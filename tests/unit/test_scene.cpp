@@ -232,6 +232,16 @@ TEST(Scene, PeriodicDomain) {
   EXPECT_EQ(s.periodic, (std::array<bool, 3>{true, false, true}));
   EXPECT_EQ(s.domain_min, Vec3(-1, -1, -1));
   EXPECT_EQ(s.domain_max, Vec3(1, 1, 1));
+  // A grain must not meet its own image: the length must exceed 2 (2 R_max + s_c + skin), with
+  // R_max = 2 mm, skin = 0.1 mm and s_c the longest bridge (V_b = 1e-10 m^3: below 1 mm).
+  const double range = interaction_range(s);
+  EXPECT_GT(range, 4e-3 + 1e-4);
+  EXPECT_LT(range, 4e-3 + 1e-4 + 1e-3);
+  EXPECT_EQ(error_of(text, {"domain.min=[0, -1, -1]", "domain.max=[0.009, 1, 1]"}),
+            fmt::format("--set domain.max=[0.009, 1, 1]: domain.max: expected a periodic length "
+                        "along x of more than twice the interaction range, 2 (2 R_max + s_c + skin) "
+                        "= {:.6g} m, got 0.009 m",
+                        2 * range));
 }
 
 TEST(Scene, RestitutionRadiusGiven) {
@@ -530,6 +540,13 @@ TEST(Scene, CellOutOfRange) {
               0u)
         << e.what();
   }
+  const std::string image = error_of(kCell, {"cell.size_dp=[1, 6, 6]"});
+  EXPECT_EQ(image.rfind("--set cell.size_dp=[1, 6, 6]: cell.size_dp[0]: expected a periodic length "
+                        "along x of more than twice the interaction range, 2 (2 R_max + s_c + "
+                        "skin) = ",
+                        0),
+            0u)
+      << image;
   EXPECT_EQ(error_of(kCell, {"cell.v_shear=1e300"}),
             "s.toml:1:1: simulation.dt: no stable time step: the stability bound is 0 s "
             "(t_c,min/50 at 1e+300 m/s); a size, density, modulus or speed is out of range");
