@@ -80,7 +80,9 @@ void apply_study_override(toml::table& root, const std::string& expr) {
   if (!split) throw error("expected PATH=VALUE");
   const auto& [parts, value] = *split;
   const bool convention = parts.size() == 3 && parts[0] == "study" && parts[1] == "bond_convention";
+  // parts[0] may be "sweep " ("sweep .replicas=2" is a study path by its trimmed head).
   if (value.empty() || !(parts.size() == 2 || convention) ||
+      (parts[0] != "study" && parts[0] != "sweep") ||
       std::any_of(parts.begin(), parts.end(), [](const std::string& p) { return p.empty(); }))
     throw error("expected study.KEY=VALUE, study.bond_convention.KEY=VALUE or sweep.KEY=VALUE");
   const std::string schema = convention ? "study.bond_convention" : parts[0];

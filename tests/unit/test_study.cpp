@@ -300,6 +300,10 @@ gamma = [0, 0.02]
   EXPECT_EQ(runs[0].scene.duration, 0.05);
   EXPECT_EQ(error_of(f.path(), {"sweep.replica=3"}),
             "--set sweep.replica=3: unknown key 'replica' in [sweep] (did you mean 'replicas'?)");
+  // Found by tests/fuzz/fuzz_study: a blank before the dot (was std::out_of_range).
+  EXPECT_EQ(error_of(f.path(), {"sweep  .replicas=1"}),
+            "--set sweep  .replicas=1: expected study.KEY=VALUE, study.bond_convention.KEY=VALUE "
+            "or sweep.KEY=VALUE");
   EXPECT_EQ(error_of(f.path(), {"sweep.replicas=0"}),
             "--set sweep.replicas=0: sweep.replicas: expected an integer in [1, 10000], got 0");
 }
