@@ -33,7 +33,8 @@ struct Reader {
   }
   void only(const toml::table& t, const std::string& where, std::initializer_list<const char*> keys) const {
     for (const auto& [k, v] : t) {
-      if (std::find_if(keys.begin(), keys.end(), [&](const char* a) { return k.str() == a; }) == keys.end()) {
+      const std::string_view name = k.str();  // clang 14 cannot capture a structured binding
+      if (std::find_if(keys.begin(), keys.end(), [&](const char* a) { return name == a; }) == keys.end()) {
         std::string list;
         for (const char* a : keys) list += (list.empty() ? "" : ", ") + std::string(a);
         (void)v;
