@@ -1,18 +1,15 @@
 // Scene files: TOML read with toml++, --set overrides applied to the parsed tree, then every
 // table checked against one schema and resolved into a Scene. The keys are documented in
-// configs/README.md. Messages are one line, "file:line:column: key: what was expected"; a value
-// that came from --set is located by its expression instead, since it has no line in the file.
+// configs/README.md. Messages are one line, "file:line:column: key: what was expected"
+// (engine/toml_input.hpp, shared with the study reader); a value that came from --set is located
+// by its expression instead, since it has no line in the file.
 #include <fmt/format.h>
 #include <toml++/toml.h>
 
 #include <algorithm>
-#include <cctype>
 #include <charconv>
-#include <cmath>
-#include <filesystem>
-#include <fstream>
 #include <iterator>
-#include <limits>
+#include <cmath>
 #include <map>
 #include <numbers>
 #include <optional>
@@ -21,14 +18,15 @@
 #include <string_view>
 #include <vector>
 
-#include "engine/restitution.hpp"
 #include "engine/cell.hpp"
+#include "engine/restitution.hpp"
 #include "engine/scene.hpp"
+#include "engine/toml_input.hpp"
 
 namespace wetdem {
 namespace {
 
-using Keys = std::vector<std::string_view>;
+using namespace input;
 
 // The schema: the one list of keys that both the reader and --set check against.
 const Keys kTopKeys{"simulation", "domain", "material", "pair", "particle", "wall", "output", "cell"};
@@ -57,253 +55,6 @@ const std::map<std::string_view, Keys> kTableKeys{
     {"output.trace", {"particle", "every"}},
 };
 
-std::size_t levenshtein(std::string_view a, std::string_view b) {
-  std::vector<std::size_t> row(b.size() + 1);
-  for (std::size_t j = 0; j <= b.size(); ++j) row[j] = j;
-  for (std::size_t i = 1; i <= a.size(); ++i) {
-    std::size_t diag = row[0];
-    row[0] = i;
-    for (std::size_t j = 1; j <= b.size(); ++j) {
-      const std::size_t up = row[j];
-      row[j] = std::min({row[j] + 1, row[j - 1] + 1, diag + (a[i - 1] == b[j - 1] ? 0 : 1)});
-      diag = up;
-    }
-  }
-  return row[b.size()];
-}
-
-// " (did you mean 'x'?)" for the closest near miss (edit distance <= 2, or a prefix), else "".
-std::string did_you_mean(std::string_view key, const Keys& known) {
-  std::string_view best;
-  std::size_t best_d = std::numeric_limits<std::size_t>::max();
-  for (auto k : known) {
-    const std::size_t d = levenshtein(key, k);
-    const bool near = (d <= 2 && d < key.size()) ||
-                      (key.size() >= 3 && (k.starts_with(key) || key.starts_with(k)));
-    if (near && d < best_d) best = k, best_d = d;
-  }
-  return best.empty() ? std::string{} : fmt::format(" (did you mean '{}'?)", best);
-}
-
-std::string join(const std::vector<std::string>& items, std::size_t max_items = 10) {
-  std::string out;
-  for (std::size_t i = 0; i < items.size() && i < max_items; ++i) out += (i ? ", " : "") + items[i];
-  if (items.size() > max_items) out += fmt::format(", ... ({} in all)", items.size());
-  return out.empty() ? "none" : out;
-}
-
-std::string type_name(const toml::node& n) {
-  switch (n.type()) {
-    case toml::node_type::table:
-      return "a table";
-    case toml::node_type::array:
-      return "an array";
-    case toml::node_type::string:
-      return "a string";
-    case toml::node_type::integer:
-      return "an integer";
-    case toml::node_type::floating_point:
-      return "a float";
-    case toml::node_type::boolean:
-      return "a boolean";
-    default:
-      return "a date/time";
-  }
-}
-
-// The value as the user wrote it, for "got ..." (integers stay integers).
-std::string show(const toml::node& n) {
-  if (auto i = n.as_integer()) return fmt::format("{}", i->get());
-  if (auto f = n.as_floating_point()) return fmt::format("{}", f->get());
-  if (auto s = n.as_string()) return fmt::format("\"{}\"", s->get());
-  std::ostringstream os;
-  n.visit([&](const auto& v) { os << v; });
-  return os.str();
-}
-
-std::string location(const toml::source_region& s, const std::string& file) {
-  if (s.path && s.path->starts_with("--set ")) return *s.path;
-  if (s.begin.line == 0) return file;  // not from a parser: no better place to name
-  return fmt::format("{}:{}:{}", s.path ? *s.path : file, s.begin.line, s.begin.column);
-}
-
-// Where a value was first given, for "duplicate" messages.
-std::string first_at(const toml::node& n) {
-  const auto& s = n.source();
-  if (s.path && s.path->starts_with("--set ")) return fmt::format("(first set by {})", *s.path);
-  return fmt::format("(first at line {})", s.begin.line);
-}
-
-struct Range {
-  double lo = -std::numeric_limits<double>::infinity();
-  double hi = std::numeric_limits<double>::infinity();
-  bool lo_closed = true, hi_closed = true;
-
-  bool contains(double x) const {
-    return (lo_closed ? x >= lo : x > lo) && (hi_closed ? x <= hi : x < hi);
-  }
-  std::string text() const {
-    if (std::isinf(lo) && std::isinf(hi)) return "";
-    if (std::isinf(hi)) return fmt::format(" {} {}", lo_closed ? ">=" : ">", lo);
-    if (std::isinf(lo)) return fmt::format(" {} {}", hi_closed ? "<=" : "<", hi);
-    return fmt::format(" in {}{}, {}{}", lo_closed ? '[' : '(', lo, hi, hi_closed ? ']' : ')');
-  }
-};
-constexpr double kInf = std::numeric_limits<double>::infinity();
-constexpr Range kAny{};
-constexpr Range kPositive{0, kInf, false, true};
-constexpr Range kNonNegative{0, kInf, true, true};
-
-// One table of the scene: typed getters with range checks, and messages that name the key as
-// "path.key" and the place of the offending node.
-class Reader {
- public:
-  // path: key prefix in messages ("material"); header: how the table is written ("[[material]]").
-  Reader(const toml::table& table, std::string path, std::string header, const Keys& keys,
-         const std::string& file)
-      : t_(table), path_(std::move(path)), header_(std::move(header)), file_(file) {
-    reject_unknown(keys);
-  }
-
-  const toml::table& table() const { return t_; }
-  const toml::node* node(std::string_view key) const { return t_.get(key); }
-  std::string key_name(std::string_view key) const {
-    return path_.empty() ? std::string(key) : fmt::format("{}.{}", path_, key);
-  }
-
-  [[noreturn]] void fail(const toml::node& n, std::string_view key, std::string_view what) const {
-    throw InputError(fmt::format("{}: {}: {}", location(n.source(), file_), key_name(key), what));
-  }
-  [[noreturn]] void missing(std::string_view key, std::string_view why = {}) const {
-    throw InputError(fmt::format("{}: {}: missing required key '{}'{}",
-                                 location(t_.source(), file_), header_, key, why));
-  }
-  template <class T>
-  T require(std::optional<T> v, std::string_view key) const {
-    if (!v) missing(key);
-    return *v;
-  }
-
-  double to_number(const toml::node& n, std::string_view key, Range r) const {
-    double x;
-    if (auto i = n.as_integer())
-      x = static_cast<double>(i->get());
-    else if (auto f = n.as_floating_point())
-      x = f->get();
-    else
-      fail(n, key, fmt::format("expected a number{}, got {}", r.text(), type_name(n)));
-    if (!std::isfinite(x) || !r.contains(x))
-      fail(n, key,
-           fmt::format("expected a {}number{}, got {}", std::isfinite(x) ? "" : "finite ", r.text(),
-                       show(n)));
-    return x;
-  }
-  std::optional<double> maybe_number(std::string_view key, Range r = kAny) const {
-    if (auto n = node(key)) return to_number(*n, key, r);
-    return std::nullopt;
-  }
-  double number(std::string_view key, Range r) const { return require(maybe_number(key, r), key); }
-  double number(std::string_view key, double def, Range r) const {
-    return maybe_number(key, r).value_or(def);
-  }
-
-  std::optional<std::int64_t> maybe_integer(std::string_view key, Range r = kAny) const {
-    auto n = node(key);
-    if (!n) return std::nullopt;
-    auto i = n->as_integer();
-    if (!i) fail(*n, key, fmt::format("expected an integer{}, got {}", r.text(), type_name(*n)));
-    if (!r.contains(static_cast<double>(i->get())))
-      fail(*n, key, fmt::format("expected an integer{}, got {}", r.text(), i->get()));
-    return i->get();
-  }
-
-  std::optional<std::string> maybe_string(std::string_view key) const {
-    auto n = node(key);
-    if (!n) return std::nullopt;
-    if (!n->is_string()) fail(*n, key, fmt::format("expected a string, got {}", type_name(*n)));
-    return n->as_string()->get();
-  }
-
-  std::optional<bool> maybe_boolean(std::string_view key) const {
-    auto n = node(key);
-    if (!n) return std::nullopt;
-    if (!n->is_boolean())
-      fail(*n, key, fmt::format("expected true or false, got {}", type_name(*n)));
-    return n->as_boolean()->get();
-  }
-
-  // An array of exactly 3 elements, each read by `element`.
-  template <class F>
-  const toml::array* triple(std::string_view key, std::string_view what, F&& element) const {
-    auto n = node(key);
-    if (!n) return nullptr;
-    auto a = n->as_array();
-    if (!a) fail(*n, key, fmt::format("expected an array of 3 {}, got {}", what, type_name(*n)));
-    if (a->size() != 3)
-      fail(*n, key,
-           fmt::format("expected an array of 3 {}, got {} element{}", what, a->size(),
-                       a->size() == 1 ? "" : "s"));
-    for (int k = 0; k < 3; ++k)
-      element(k, *a->get(static_cast<std::size_t>(k)), fmt::format("{}[{}]", key, k));
-    return a;
-  }
-  std::optional<Vec3> maybe_vec3(std::string_view key) const {
-    Vec3 v;
-    if (!triple(key, "numbers", [&](int k, const toml::node& e, const std::string& name) {
-          v[k] = to_number(e, name, kAny);
-        }))
-      return std::nullopt;
-    return v;
-  }
-  Vec3 vec3(std::string_view key) const { return require(maybe_vec3(key), key); }
-  Vec3 vec3(std::string_view key, Vec3 def) const { return maybe_vec3(key).value_or(def); }
-
- private:
-  // Unknown keys are reported before anything is read: a misspelt key would otherwise surface
-  // as a less helpful "missing required key". The first one in the file is reported.
-  void reject_unknown(const Keys& keys) const {
-    const toml::key* first = nullptr;
-    for (auto&& [k, v] : t_) {
-      if (std::find(keys.begin(), keys.end(), k.str()) != keys.end()) continue;
-      const auto& s = k.source().begin;
-      if (!first || s.line < first->source().begin.line ||
-          (s.line == first->source().begin.line && s.column < first->source().begin.column))
-        first = &k;
-    }
-    if (!first) return;
-    throw InputError(fmt::format("{}: {}: unknown key '{}'{}", location(first->source(), file_),
-                                 path_.empty() ? "top level" : path_, first->str(),
-                                 did_you_mean(first->str(), keys)));
-  }
-
-  const toml::table& t_;
-  std::string path_, header_;
-  const std::string& file_;
-};
-
-// The tables of an array of tables ([[material]] ...), empty when the key is absent.
-std::vector<const toml::table*> tables_of(const Reader& parent, std::string_view key) {
-  std::vector<const toml::table*> out;
-  auto n = parent.node(key);
-  if (!n) return out;
-  auto a = n->as_array();
-  if (a && a->empty()) return out;
-  if (!a || !a->is_array_of_tables())
-    parent.fail(*n, key,
-                fmt::format("expected an array of tables [[{}]], got {}", parent.key_name(key),
-                            a ? "an array of values" : type_name(*n)));
-  for (auto& e : *a) out.push_back(e.as_table());
-  return out;
-}
-
-const toml::table* table_of(const Reader& parent, std::string_view key) {
-  auto n = parent.node(key);
-  if (n && !n->is_table())
-    parent.fail(*n, key,
-                fmt::format("expected a table [{}], got {}", parent.key_name(key), type_name(*n)));
-  return n ? n->as_table() : nullptr;
-}
-
 CapillaryForm capillary_form(const Reader& r, std::string_view key) {
   auto s = r.maybe_string(key);
   if (!s || *s == "willett2000") return CapillaryForm::willett2000;
@@ -321,42 +72,60 @@ double floor_3(double x) {
   return std::floor(x / p) * p;
 }
 
+// llround of the step count must not overflow.
+constexpr double kMaxSteps = 9e15;
+
+// The cell must have room for its bed between the walls, and stay within limits.max_particles
+// (build_cell would otherwise run out of memory, or its int grid indices overflow).
+void check_cell_size(const Reader& r, const CellSpec& c, const SceneLimits& limits) {
+  auto at = [&](std::size_t k) -> const toml::node& {
+    const toml::node* n = r.node("size_dp");
+    return n ? *n->as_array()->get(k) : r.table();
+  };
+  const double d_mean = 0.5 * (c.diameter_min + c.diameter_max);
+  const double a = c.diameter_min / d_mean, b = c.diameter_max / d_mean;  // in d_p
+  for (std::size_t k = 0; k < 3; ++k)
+    if (!std::isfinite(c.size_dp[k] * d_mean))
+      r.fail(at(k), fmt::format("size_dp[{}]", k),
+             fmt::format("expected a box of finite size, got {:g} d_p of {:g} m", c.size_dp[k],
+                         d_mean));
+  const double layer = c.rough_walls ? b : 0.0;  // the glued layer on each side wall
+  const double min_width = 2 * layer + 2 * b;
+  if (c.size_dp[1] < min_width)
+    r.fail(at(1), "size_dp[1]",
+           fmt::format("expected a width of at least {:.3g} d_p (room for a grain of "
+                       "diameter_max{}), got {:g}",
+                       min_width, c.rough_walls ? " between the glued wall layers" : "",
+                       c.size_dp[1]));
+  // As build_cell counts: a jittered square layer of pitch diameter_max on the bottom and both
+  // side walls, and the bed's volume over the mean volume of a uniform diameter.
+  const double nx = std::max(1.0, std::floor(c.size_dp[0] / b));
+  const double glued = c.rough_walls ? nx * std::max(1.0, std::floor(c.size_dp[1] / b)) +
+                                           2 * nx * std::max(1.0, std::floor(c.size_dp[2] / b - 1))
+                                     : 0.0;
+  const double mean_d3 = b - a > 1e-9 ? (b * b * b * b - a * a * a * a) / (4 * (b - a)) : a * a * a;
+  const double bed = c.packing_efficiency * c.size_dp[0] * c.size_dp[1] * c.fill_height_dp /
+                     (std::numbers::pi / 6 * mean_d3);
+  if (!(glued + bed <= limits.max_particles))
+    r.fail(r.node("size_dp") ? *r.node("size_dp") : r.table(), "size_dp",
+           fmt::format("expected a cell of at most {:g} particles, got about {:.3g} ({:.3g} glued, "
+                       "{:.3g} in the bed)",
+                       limits.max_particles, glued + bed, glued, bed));
+}
+
 // ---- overrides ----------------------------------------------------------------------------
-
-std::string trim(std::string_view s) {
-  const auto b = s.find_first_not_of(" \t");
-  if (b == std::string_view::npos) return {};
-  return std::string(s.substr(b, s.find_last_not_of(" \t") - b + 1));
-}
-
-bool is_bare_word(std::string_view s) {
-  return !s.empty() && std::all_of(s.begin(), s.end(), [](char c) {
-    return std::isalnum(static_cast<unsigned char>(c)) || c == '_' || c == '-' || c == '.';
-  });
-}
 
 // "table.key=value", "material.NAME.key=value", "particle.ID.key=value",
 // "wall|pair.INDEX.key=value", "output.trace.INDEX.key=value".
 void apply_override(toml::table& root, const std::string& expr) {
-  std::string where = "--set " + expr;
-  // Messages are one line, whatever the shell passed.
-  for (auto at = where.find('\n'); at != std::string::npos; at = where.find('\n', at))
-    where.replace(at, 1, "\\n");
+  const std::string where = override_where(expr);
   auto error = [&](const std::string& what) {
     return InputError(fmt::format("{}: {}", where, what));
   };
 
-  const auto eq = expr.find('=');
-  if (eq == std::string::npos) throw error("expected PATH=VALUE");
-  const std::string path = trim(std::string_view(expr).substr(0, eq));
-  const std::string value = trim(std::string_view(expr).substr(eq + 1));
-  std::vector<std::string> parts;
-  for (std::size_t b = 0;;) {
-    const auto e = path.find('.', b);
-    parts.push_back(path.substr(b, e == std::string::npos ? e : e - b));
-    if (e == std::string::npos) break;
-    b = e + 1;
-  }
+  auto split = split_override(expr);
+  if (!split) throw error("expected PATH=VALUE");
+  auto& [parts, value] = *split;
   if (std::any_of(parts.begin(), parts.end(), [](const std::string& p) { return p.empty(); }) ||
       value.empty() || value.find('\n') != std::string::npos)
     throw error("expected PATH=VALUE, e.g. simulation.dt=1e-7 or material.NAME.density=2000");
@@ -401,21 +170,8 @@ void apply_override(toml::table& root, const std::string& expr) {
 
   toml::table* target = nullptr;
   if (single) {
-    // Parsed rather than constructed, so that the new table is located at the expression.
-    if (!root.contains(head))
-      root.insert(
-          head, std::move(*toml::parse(std::string_view("[" + head + "]"), std::string_view(where))
-                               .get_as<toml::table>(head)));
-    target = root[head].as_table();
-    if (!target) throw error(fmt::format("'{}' in the file is not a table", head));
-    if (subtable) {
-      if (!target->contains(child))
-        target->insert(child,
-                       std::move(*toml::parse(std::string_view("[" + child + "]"), std::string_view(where))
-                                      .get_as<toml::table>(child)));
-      target = (*target)[child].as_table();
-      if (!target) throw error(fmt::format("'{}' in the file is not a table", schema));
-    }
+    target = &child_table(root, head, where);
+    if (subtable) target = &child_table(*target, child, where);
   } else {
     toml::array* list = trace ? root["output"]["trace"].as_array() : root[head].as_array();
     std::vector<toml::table*> tables;
@@ -464,18 +220,7 @@ void apply_override(toml::table& root, const std::string& expr) {
     }
   }
 
-  // Parsed as TOML under the expression's name, so that a bad value is reported against it.
-  toml::table parsed;
-  try {
-    parsed = toml::parse(std::string_view("v = " + value), std::string_view(where));
-  } catch (const toml::parse_error& e) {
-    if (!is_bare_word(value))
-      throw error(fmt::format("cannot read '{}' as a TOML value ({})", value, e.description()));
-    // A bare word is a string: the quotes are a nuisance on a command line.
-    parsed = toml::parse(std::string_view("v = \"" + value + "\""), std::string_view(where));
-  }
-  if (parsed.size() != 1) throw error("expected a single value");
-  parsed.get("v")->visit([&](auto& v) { target->insert_or_assign(key, std::move(v)); });
+  set_override_value(*target, key, value, where);
 }
 
 // ---- the scene ----------------------------------------------------------------------------
@@ -486,7 +231,7 @@ struct MaterialInput {
   std::optional<double> restitution_radius;
 };
 
-Scene build(const toml::table& root, const std::string& file) {
+Scene build(const toml::table& root, const std::string& file, const SceneLimits& limits) {
   Scene s;
   s.file = file;
   const Reader top(root, "", "the scene", kTopKeys, file);
@@ -658,6 +403,14 @@ Scene build(const toml::table& root, const std::string& file) {
     particle_ids.push_back(fmt::format("{}", p.id));
     s.particles.push_back(p);
   }
+  if (!particle_at.empty()) {
+    const auto [lo, hi] = std::pair(particle_at.begin(), std::prev(particle_at.end()));
+    if (!ids_are_dense(lo->first, hi->first, particle_at.size()))
+      top.fail(*hi->second, "particle.id",
+               fmt::format("expected ids spread over at most 4 N + 1024 = {} values for N = {} "
+                           "particles, got ids from {} to {}",
+                           4 * particle_at.size() + 1024, particle_at.size(), lo->first, hi->first));
+  }
 
   // [[wall]]
   for (const toml::table* t : tables_of(top, "wall")) {
@@ -722,7 +475,13 @@ Scene build(const toml::table& root, const std::string& file) {
       deposition_dt = d.maybe_number("dt", kPositive);
       deposition_dt_node = d.node("dt");
     }
+    check_cell_size(r, c, limits);
     const CellLayout layout = build_cell(c);
+    if (layout.mobile.empty())
+      r.fail(r.node("fill_height_dp") ? *r.node("fill_height_dp") : r.table(), "fill_height_dp",
+             fmt::format("expected a bed of at least one particle, got none at fill_height_dp = "
+                         "{:g} and packing_efficiency = {:g}",
+                         c.fill_height_dp, c.packing_efficiency));
     s.particles = layout.glued;
     s.particles.insert(s.particles.end(), layout.mobile.begin(), layout.mobile.end());
     for (std::size_t k = 0; k < layout.glued.size(); ++k)
@@ -847,13 +606,50 @@ Scene build(const toml::table& root, const std::string& file) {
     }
   }
 
+  // A grain must not meet its own periodic image (engine/system.cpp checks the same).
+  if (s.periodic[0] || s.periodic[1] || s.periodic[2]) {
+    const double range = interaction_range(s);
+    for (int k = 0; k < 3; ++k) {
+      const double len = s.domain_max[k] - s.domain_min[k];
+      if (!s.periodic[static_cast<std::size_t>(k)] || len > 2.0 * range) continue;
+      const std::string what = fmt::format(
+          "expected a periodic length along {} of more than twice the interaction range, 2 (2 "
+          "R_max + s_c + skin) = {:.6g} m, got {:.6g} m",
+          "xyz"[k], 2.0 * range, len);
+      if (cell_t) {
+        const Reader r = sub(*cell_t, "cell", false);
+        const toml::node* n = r.node("size_dp");
+        r.fail(n ? *n->as_array()->get(static_cast<std::size_t>(k)) : r.table(),
+               fmt::format("size_dp[{}]", k), what);
+      }
+      const Reader dom = sub(*root["domain"].as_table(), "domain", false);
+      dom.fail(*dom.node("max"), "max", what);
+    }
+  }
+
   if (s.stop_when_stationary && (!s.cell || !s.series))
     sim.fail(*sim.node("stop_when_stationary"), "stop_when_stationary",
              "needs a [cell] and [output.series] (it watches A/A0 and the band's volume fraction)");
-  auto check = [&](const Reader& r, const toml::node& n, std::string_view key, double dt,
+  // dt_node: where dt was given, or null for the bound's default; the keys name the phase's dt
+  // and duration in r.
+  auto check = [&](const Reader& r, const toml::node* dt_node, std::string_view dt_key,
+                   std::string_view duration_key, double duration, double dt,
                    const TimestepBound& bound) {
+    const toml::node& n = dt_node ? *dt_node : r.table();
+    // Values far outside any physical range (a speed of 1e300 m/s, a modulus of 1e300 Pa) leave
+    // no time step that resolves a collision.
+    if (!(bound.bound > 0) || !std::isfinite(bound.bound))
+      r.fail(n, dt_key,
+             fmt::format("no stable time step: the stability bound is {:.3g} s (t_c,min/{:g} at "
+                         "{:.3g} m/s); a size, density, modulus or speed is out of range",
+                         bound.bound, kStepsPerCollision, bound.speed));
+    if (!(duration / dt < kMaxSteps))
+      r.fail(dt_node || !r.node(duration_key) ? n : *r.node(duration_key),
+             dt_node ? dt_key : duration_key,
+             fmt::format("expected at most {:g} steps, got {} s / {:.6g} s = {:.3g} steps", kMaxSteps,
+                         duration, dt, duration / dt));
     if (dt > bound.bound)
-      r.fail(n, key,
+      r.fail(n, dt_key,
              fmt::format("{} s is above the stability bound {:.3g} s (t_c,min/{:g} at {:.3g} m/s); "
                          "use dt <= {:.3g}",
                          dt, bound.bound, kStepsPerCollision, bound.speed, floor_3(bound.bound)));
@@ -864,47 +660,40 @@ Scene build(const toml::table& root, const std::string& file) {
     const TimestepBound pour = stability_bound(s);
     const TimestepBound shear = stability_bound(s, s.cell->v_shear);
     s.dt = dt_given.value_or(shear.bound);
-    if (dt_given) check(sim, *sim.node("dt"), "dt", s.dt, shear);
+    check(sim, sim.node("dt"), "dt", "duration", s.duration, s.dt, shear);
     s.cell->deposition_dt = deposition_dt.value_or(pour.bound);
-    if (deposition_dt) {
-      const Reader d = sub(*(*cell_t)["deposition"].as_table(), "cell.deposition", false);
-      check(d, *deposition_dt_node, "dt", *deposition_dt, pour);
+    const toml::table* dep_t = (*cell_t)["deposition"].as_table();
+    if (dep_t) {
+      const Reader d = sub(*dep_t, "cell.deposition", false);
+      check(d, deposition_dt_node, "dt", "max_duration", s.cell->deposition_max_duration,
+            s.cell->deposition_dt, pour);
+    } else {
+      check(sub(*cell_t, "cell", false), nullptr, "deposition.dt", "deposition.max_duration",
+            s.cell->deposition_max_duration,
+            s.cell->deposition_dt, pour);
     }
     return s;
   }
-  check(sim, *sim.node("dt"), "dt", s.dt, stability_bound(s));
+  check(sim, sim.node("dt"), "dt", "duration", s.duration, s.dt, stability_bound(s));
   return s;
 }
 
 }  // namespace
 
 Scene parse_scene(const std::string& text, const std::string& name,
-                  const std::vector<std::string>& overrides) {
-  toml::table root;
-  try {
-    root = toml::parse(std::string_view(text), std::string_view(name));
-  } catch (const toml::parse_error& e) {
-    std::string what(e.description());
-    std::replace(what.begin(), what.end(), '\n', ' ');
-    throw InputError(fmt::format("{}:{}:{}: TOML syntax error: {}", name, e.source().begin.line,
-                                 e.source().begin.column, what));
-  }
+                  const std::vector<std::string>& overrides, const SceneLimits& limits) {
+  toml::table root = input::parse_toml(text, name);
   for (const auto& o : overrides) apply_override(root, o);
-  Scene s = build(root, name);
+  Scene s = build(root, name, limits);
   std::ostringstream os;
   os << root;
   s.text = os.str();
   return s;
 }
 
-Scene load_scene(const std::string& path, const std::vector<std::string>& overrides) {
-  std::error_code ec;
-  std::ifstream in(path, std::ios::binary);
-  if (!in || std::filesystem::is_directory(path, ec))
-    throw InputError(path + ": cannot read scene file");
-  std::string text{std::istreambuf_iterator<char>(in), std::istreambuf_iterator<char>()};
-  if (in.bad()) throw InputError(path + ": cannot read scene file");
-  return parse_scene(text, path, overrides);
+Scene load_scene(const std::string& path, const std::vector<std::string>& overrides,
+                 const SceneLimits& limits) {
+  return parse_scene(input::read_text_file(path, "scene file"), path, overrides, limits);
 }
 
 }  // namespace wetdem
