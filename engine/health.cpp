@@ -92,6 +92,21 @@ std::optional<std::string> HealthGuard::check(const System& sys) {
       return fmt::format("diverged: particle {} has a non-finite position, velocity or angular velocity at "
                          "t = {:.6g} s; {}",
                          p.id[i], t, cause());
+  // A lost grain first: through a wall it also overlaps it, and "left the cell" says more.
+  // Bed centres stay inside the side walls and above the floor; one diameter of slack for the
+  // overlap a fast contact may reach. The top is open.
+  if (scene_.cell) {
+    const double slack = scene_.cell->diameter_max;
+    for (std::size_t i = 0; i < p.size(); ++i) {
+      if (p.fixed[i]) continue;
+      const Vec3& x = p.x[i];
+      if (x.y < scene_.domain_min.y - slack || x.y > scene_.domain_max.y + slack ||
+          x.z < scene_.domain_min.z - slack)
+        return fmt::format("particle {} left the cell at t = {:.6g} s (y = {:.6g} m, z = {:.6g} m; the cell is "
+                           "0 <= y <= {:.6g} m above z = {:.6g} m)",
+                           p.id[i], t, x.y, x.z, scene_.domain_max.y, scene_.domain_min.z);
+    }
+  }
   const Overlap o = sys.largest_overlap();
   if (o.ratio > kMaxOverlap) {
     const std::string what = o.wall >= 0 ? fmt::format("particle {} and wall {}", o.id_i, o.wall)
@@ -120,24 +135,14 @@ std::optional<std::string> HealthGuard::check(const System& sys) {
                          e - *energy_start_, time_start_, t, kEnergyRise, energy_scale_, cause());
     }
   }
-  if (!scene_.cell) return std::nullopt;
-  // Bed centres stay inside the side walls and above the floor; one diameter of slack for the
-  // overlap a fast contact may reach. The top is open.
-  const double slack = scene_.cell->diameter_max;
-  for (std::size_t i = 0; i < p.size(); ++i) {
-    if (p.fixed[i]) continue;
-    const Vec3& x = p.x[i];
-    if (x.y < scene_.domain_min.y - slack || x.y > scene_.domain_max.y + slack ||
-        x.z < scene_.domain_min.z - slack)
-      return fmt::format("particle {} left the cell at t = {:.6g} s (y = {:.6g} m, z = {:.6g} m; the cell is "
-                         "0 <= y <= {:.6g} m above z = {:.6g} m)",
-                         p.id[i], t, x.y, x.z, scene_.domain_max.y, scene_.domain_min.z);
-  }
   return std::nullopt;
 }
 
 std::optional<std::string> find_failure(const System& sys, const Scene& scene) {
-  HealthGuard guard(scene, sys, sys.dt());
+  // A cell past deposition runs at the shear step, whose bound is that of the wall speed.
+  const bool shear = scene.cell && sys.dt() == scene.dt && sys.dt() != scene.cell->deposition_dt;
+  HealthGuard guard(scene, sys, sys.dt(),
+                    shear ? std::optional<double>(scene.cell->v_shear) : std::nullopt);
   return guard.check(sys);
 }
 

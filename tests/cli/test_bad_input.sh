@@ -301,7 +301,7 @@ expect "study: run of a file that does not exist" "wetdem: nothing.toml: cannot 
 usage() { printf 'Usage: wetdem %s\nRun '"'"'wetdem %s --help'"'"' for more information.' "$1" "$2"; }
 expect "~cli: unknown subcommand" "wetdem: unknown subcommand 'frobnicate' (the subcommands are run, study, export, bench and snapshot)
 *Usage: wetdem *" frobnicate
-expect "cli: unknown study subcommand" "wetdem: unknown subcommand 'study frobnicate' (the study subcommands are plan, run, status, results, report, submit, worker, collect)
+expect "cli: unknown study subcommand" "wetdem: unknown subcommand 'study frobnicate' (the study subcommands are plan, run, status, results, report, check, submit, worker, collect)
 $(usage "study [OPTIONS] SUBCOMMAND" study)" study frobnicate sd
 expect "cli: status of a directory that does not exist" "wetdem: nothing: no such study directory
 $(usage "study status [OPTIONS] dir" "study status")" study status nothing

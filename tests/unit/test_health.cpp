@@ -65,8 +65,11 @@ TEST(Health, ParticleThroughTheFloorOrASideWallIsLost) {
   {
     System sys(s);
     const std::size_t i = first_mobile(sys);
-    sys.particles().x[i].y = s.domain_max.y + 0.99 * d_max;  // within the slack: still healthy
-    EXPECT_FALSE(find_failure(sys, s).has_value());
+    sys.particles().x[i].y = s.domain_max.y + 0.99 * d_max;  // within the slack: not lost,
+    const auto f = find_failure(sys, s);  // but its centre is past the wall: the overlap guard
+    ASSERT_TRUE(f.has_value());
+    EXPECT_EQ(f->find("left the cell"), std::string::npos) << *f;
+    EXPECT_NE(f->find("overlap by"), std::string::npos) << *f;
     sys.particles().x[i].y = s.domain_max.y + 1.01 * d_max;
     EXPECT_TRUE(find_failure(sys, s).has_value());
   }
