@@ -59,10 +59,13 @@ skin_err=$(grep '^"skin"' "$T/a/accuracy.csv" | awk -F, '{ e = $7; if (e < 0) e 
 # Interrupted and resumed: the same table as the uninterrupted campaign.
 "$WETDEM" bench accuracy "$T/acc.toml" -o "$T/b" --checkpoint-every 1000 >"$T/b1.out" 2>"$T/b1.err" &
 pid=$!
-for _ in $(seq 1 100); do
-  ls "$T"/b/runs/*/log.txt >/dev/null 2>&1 && grep -q "shear" "$T"/b/runs/*/log.txt 2>/dev/null && break
+# Once two workers have started (their logs exist), give them 3 s to be inside their runs: a
+# SIGTERM then finds them depositing or shearing, and each writes a checkpoint of that phase.
+for _ in $(seq 1 300); do
+  [ "$(ls "$T"/b/runs/*/log.txt 2>/dev/null | wc -l)" -ge 2 ] && break
   sleep 0.2
 done
+sleep 3
 kill -TERM $pid
 wait $pid
 rc=$?
