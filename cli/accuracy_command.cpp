@@ -210,15 +210,12 @@ int accuracy_command(const AccuracyOptions& o) {
           if (r.fd >= 0) fds.push_back({r.fd, POLLIN, 0});
         if (!fds.empty()) poll(fds.data(), fds.size(), 1000);
         else usleep(200000);
+        // The status lines are drained (a full pipe would stall the worker); EOF closes the pipe.
         char buf[4096];
-        for (auto& r : running)
-          if (r.fd >= 0) {
-            pollfd p{r.fd, POLLIN, 0};
-            if (poll(&p, 1, 0) > 0 && read(r.fd, buf, sizeof buf) <= 0) {
-              close(r.fd);
-              r.fd = -1;
-            }
-          }
+        for (const pollfd& p : fds)
+          if (p.revents != 0 && read(p.fd, buf, sizeof buf) <= 0)
+            for (auto& r : running)
+              if (r.fd == p.fd) close(r.fd), r.fd = -1;
         for (auto it = running.begin(); it != running.end();) {
           int status = 0;
           if (waitpid(it->pid, &status, WNOHANG) != it->pid) {

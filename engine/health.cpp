@@ -53,7 +53,7 @@ HealthGuard::HealthGuard(const Scene& scene, const System& sys, double dt,
   t_c_ = tb.t_c_min;
   // The scene's sources of speed: what the time-step bound uses (free fall over the scene, the
   // walls, the initial velocities, or the phase's speed) and the bridges.
-  const TimestepBound own = stability_bound(scene);
+  const TimestepBound own = phase_speed ? stability_bound(scene) : tb;  // the same without a phase speed
   // Elastic energy stored at the start (grains inserted overlapping) can all become the
   // lightest grain's kinetic energy.
   const Particles& p = sys.particles();
