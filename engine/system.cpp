@@ -33,6 +33,16 @@ void Particles::add(std::int64_t id_, int material_, double radius, double densi
   id.push_back(id_);
 }
 
+void Particles::assign_selection(const Particles& from, const std::vector<std::uint32_t>& index) {
+  auto pick = [&index](auto& to, const auto& src) {
+    to.resize(index.size());
+    for (std::size_t k = 0; k < index.size(); ++k) to[k] = src[index[k]];
+  };
+  pick(x, from.x), pick(v, from.v), pick(w, from.w), pick(f, from.f), pick(t, from.t);
+  pick(r, from.r), pick(m, from.m), pick(inv_m, from.inv_m), pick(inv_i, from.inv_i);
+  pick(material, from.material), pick(fixed, from.fixed), pick(id, from.id);
+}
+
 System::System(const Scene& scene, int threads)
     : gravity_(scene.gravity), dt_(scene.dt), threads_(std::max(1, threads)) {
   for (const auto& s : scene.particles)
@@ -253,14 +263,16 @@ void System::find_wall_candidates() {
 }
 
 void System::step() {
+  if (threads_ > 1) {
+    step_domains();
+    return;
+  }
   const double h = 0.5 * dt_;
   const std::size_t n = p_.size();
   const bool periodic = box_.any_periodic();
   pos_.resize(n);
-  // Two parallel regions per step, each over the same fixed partition as the force loop, so a
-  // particle's data stays on the core that owns its rows: the first half-kick and the drift,
-  // with the rebuild check and the packed positions in the same pass; then the forces, ending
-  // with the second half-kick.
+  // The first half-kick and the drift, with the rebuild check and the packed positions in the
+  // same pass; then the forces, ending with the second half-kick.
   bool moved = !nlist_.built_for(p_.size());
   {
     Vec3* __restrict x = p_.x.data();
@@ -276,22 +288,16 @@ void System::step() {
     const Box box = box_;
     const double dt = dt_;
     const NeighborList& nl = nlist_;
-    const int nt = threads_;
-#pragma omp parallel num_threads(nt) if (nt > 1) reduction(|| : moved)
-    {
-      const auto tid = static_cast<std::size_t>(omp_get_thread_num());
-      const std::size_t begin = n * tid / nt, end = n * (tid + 1) / nt;
-      for (std::size_t i = begin; i < end; ++i) {
-        if (!fixed[i]) {
-          v[i] += (h * inv_m[i]) * f[i];
-          w[i] += (h * inv_i[i]) * t[i];
-        }
-        Vec3 xi = x[i] + dt * v[i];
-        if (periodic) box.wrap(xi);
-        x[i] = xi;
-        pos[i] = {xi.x, xi.y, xi.z, r[i]};
-        moved = moved || nl.moved_too_far(i, xi, box);
+    for (std::size_t i = 0; i < n; ++i) {
+      if (!fixed[i]) {
+        v[i] += (h * inv_m[i]) * f[i];
+        w[i] += (h * inv_i[i]) * t[i];
       }
+      Vec3 xi = x[i] + dt * v[i];
+      if (periodic) box.wrap(xi);
+      x[i] = xi;
+      pos[i] = {xi.x, xi.y, xi.z, r[i]};
+      moved = moved || nl.moved_too_far(i, xi, box);
     }
   }
   ++steps_;
@@ -306,6 +312,10 @@ void System::run(long steps) {
 }
 
 void System::compute_forces() {
+  // On one thread, whatever the thread count: a threaded step sums each particle's forces in the
+  // same order, so this is the force a threaded run would compute.
+  sync();
+  domains_live_ = false;
   refresh_packed_positions();
   std::visit([this](auto model) { force_loop<decltype(model)>(false); }, model_);
 }
@@ -372,30 +382,45 @@ inline Vec3 bridge_across_gap(const PairParams& pp, ContactHistory& h, double s,
 
 }  // namespace
 
+// What the pair and wall loops read and write: the whole system's arrays (one thread) or one
+// domain's.
+struct System::LoopArrays {
+  const std::uint32_t* off;   // rows [0, rows) of pairs
+  const std::uint32_t* part;
+  const Packed* pos;
+  std::uint8_t* act;
+  ContactHistory* hist;
+  const Vec3 *x, *v, *w;
+  const double* r;
+  const int* mat;
+  Vec3 *F, *T;                // zeroed first, for [0, rows)
+  std::size_t rows;
+  std::size_t own_lo, own_hi;  // the particles whose forces are kept: walls, recorded contacts
+  const std::vector<std::uint32_t>* wall_cand;  // per wall, ascending, within [own_lo, own_hi)
+  ContactHistory* wall_hist;                    // [w * wall_stride + i - own_lo]
+  std::size_t wall_stride;
+};
+
 template <class Model>
-void System::force_loop(bool kick) {
-  const std::size_t n = p_.size();
-  const int nt = threads_;
-  const Vec3* x = p_.x.data();
-  const Vec3* v = p_.v.data();
-  const Vec3* w = p_.w.data();
-  const double* r = p_.r.data();
-  const int* mat = p_.material.data();
+void System::forces(const LoopArrays& a, ContactBatch& batch, std::vector<ContactForce>* records,
+                    Vec3* wall_sums) const {
+  const Vec3* x = a.x;
+  const Vec3* v = a.v;
+  const Vec3* w = a.w;
+  const double* r = a.r;
+  const int* mat = a.mat;
   const double dt = dt_;
+  const std::size_t own_lo = a.own_lo;  // rows below it are ghosts': not recorded
 
   // Rows [begin, end) into the force and torque arrays F, T. A pair's forces go to both
-  // particles; a pair's row is its smaller index, so a thread writes its own rows and partners
-  // j >= end that belong to later threads. Those go to the thread's spill list instead, which
-  // their owners add after the loop in thread order: no thread writes another's rows, no
-  // full-length buffer per thread is zeroed and summed, and the result is bit-identical for a
-  // given thread count.
+  // particles; a pair's row is its smaller index.
   // Everything the loop reads goes through local pointers: its stores (forces, the byte-sized
   // active flags) could otherwise alias the members and force reloads on every pair.
-  const std::uint32_t* off = nlist_.offset.data();
-  const std::uint32_t* part = nlist_.partner.data();
-  const Packed* pos = pos_.data();
-  std::uint8_t* act = active_.data();
-  ContactHistory* hist = hist_.data();
+  const std::uint32_t* off = a.off;
+  const std::uint32_t* part = a.part;
+  const Packed* pos = a.pos;
+  std::uint8_t* act = a.act;
+  ContactHistory* hist = a.hist;
   const PairParams* tab = table_.params.data();
   const int n_mat = table_.n;
   const Box box = box_;
@@ -403,9 +428,9 @@ void System::force_loop(bool kick) {
   // The reference: one contact at a time, each law evaluated where the pair is met.
   auto pairs_reference = [&, off, part, pos, act, hist, tab, n_mat, box](
                              std::size_t begin, std::size_t end, Vec3* __restrict F,
-                             Vec3* __restrict T, std::vector<ContactForce>* rec,
-                             std::vector<Spill>& spill) {
+                             Vec3* __restrict T, std::vector<ContactForce>* records_on) {
     for (std::size_t i = begin; i < end; ++i) {
+      std::vector<ContactForce>* rec = i >= own_lo ? records_on : nullptr;
       const Packed pi = pos[i];
       const double ri = pi.r;
       const int mi = mat[i];
@@ -430,8 +455,7 @@ void System::force_loop(bool kick) {
               const Vec3 f = bridge_across_gap(tab[mi * n_mat + mat[j]], h, dist - rsum,
                                                ri * pj.r / rsum, (1.0 / dist) * d);
               fi += f;
-              if (j < end) F[j] -= f;
-              else spill.push_back({j, -f, Vec3{}});
+              F[j] -= f;
               if (rec) rec->push_back({x[i], x[i] - d, f});
             }
           }
@@ -452,12 +476,8 @@ void System::force_loop(bool kick) {
         fi += c.f;
         if (rec) rec->push_back({x[i], x[i] - d, c.f});
         ti += c.rolling_torque - ri * c.n_x_ft;
-        if (j < end) {
-          F[j] -= c.f;
-          T[j] -= c.rolling_torque + pj.r * c.n_x_ft;
-        } else {
-          spill.push_back({j, -c.f, -(c.rolling_torque + pj.r * c.n_x_ft)});
-        }
+        F[j] -= c.f;
+        T[j] -= c.rolling_torque + pj.r * c.n_x_ft;
       }
       F[i] += fi;
       T[i] += ti;
@@ -470,8 +490,7 @@ void System::force_loop(bool kick) {
   // sums are formed in the same order.
   auto pairs_batched = [&, off, part, pos, act, hist, tab, n_mat, box](
                            std::size_t begin, std::size_t end, Vec3* __restrict F,
-                           Vec3* __restrict T, std::vector<ContactForce>* rec,
-                           std::vector<Spill>& spill, ContactBatch& b) {
+                           Vec3* __restrict T, std::vector<ContactForce>* rec, ContactBatch& b) {
     // Locals, not the closure's copies: the byte-sized stores (flags) could alias those and
     // force reloads on every pair.
     const std::uint32_t* const offs = off;
@@ -490,9 +509,7 @@ void System::force_loop(bool kick) {
       std::size_t row;  // the row whose sums fi, ti are being formed
       Vec3 fi, ti;
     } sums{begin, {}, {}};
-    const auto owned = static_cast<std::uint32_t>(end);
-    auto drain = [&b, &sums, &spill, table, dt, x, histories, F, T, rec, uniform,
-                  owned](int count) {
+    auto drain = [&b, &sums, table, dt, x, histories, F, T, rec, uniform, own_lo](int count) {
       b.n = count;
       if (uniform) evaluate_batch<Model::rolling, Model::capillary, true>(b, table, dt);
       else evaluate_batch<Model::rolling, Model::capillary, false>(b, table, dt);
@@ -533,22 +550,17 @@ void System::force_loop(bool kick) {
         if (b.gap[l]) {
           const Vec3 f{b.gfx[l], b.gfy[l], b.gfz[l]};
           fi += f;
-          if (j < owned) F[j] -= f;
-          else spill.push_back({j, -f, Vec3{}});
-          if (rec) rec->push_back({x[i], x[i] - Vec3{b.dx[l], b.dy[l], b.dz[l]}, f});
+          F[j] -= f;
+          if (rec && i >= own_lo) rec->push_back({x[i], x[i] - Vec3{b.dx[l], b.dy[l], b.dz[l]}, f});
           continue;
         }
         const Vec3 f{b.fx[l], b.fy[l], b.fz[l]};
         fi += f;
-        if (rec) rec->push_back({x[i], x[i] - Vec3{b.dx[l], b.dy[l], b.dz[l]}, f});
+        if (rec && i >= own_lo) rec->push_back({x[i], x[i] - Vec3{b.dx[l], b.dy[l], b.dz[l]}, f});
         ti += Vec3{b.tix[l], b.tiy[l], b.tiz[l]};
         const Vec3 tj{b.tjx[l], b.tjy[l], b.tjz[l]};
-        if (j < owned) {
-          F[j] -= f;
-          T[j] -= tj;
-        } else {
-          spill.push_back({j, -f, -tj});
-        }
+        F[j] -= f;
+        T[j] -= tj;
         ContactHistory& h = histories[b.slot[l]];
         h.ft = {b.ftx_out[l], b.fty_out[l], b.ftz_out[l]};
         if constexpr (Model::rolling) h.xr = {b.xrx_out[l], b.xry_out[l], b.xrz_out[l]};
@@ -642,23 +654,21 @@ void System::force_loop(bool kick) {
     const double* const pr = r;
     const int* const pmat = mat;
     const double step_dt = dt;
-    const std::size_t count = n;
+    const std::size_t stride = a.wall_stride;
     const Wall* const wall_list = walls_.data();
     const std::size_t n_walls = walls_.size();
-    const std::vector<std::uint32_t>* const candidates = wall_candidates_.data();
-    ContactHistory* const wall_history = wall_hist_.data();
+    const std::vector<std::uint32_t>* const candidates = a.wall_cand;
+    ContactHistory* const wall_history = a.wall_hist;
     for (std::size_t wi = 0; wi < n_walls; ++wi) {
       const Wall& wall = wall_list[wi];
       const auto& cand = candidates[wi];
-      // Summed here, stored once: the threads' WF are neighbours in memory, and a store per
-      // contact would bounce their cache line between the cores.
       Vec3 on_wall;
       for (auto c = std::lower_bound(cand.begin(), cand.end(), static_cast<std::uint32_t>(begin));
            c != cand.end() && *c < end; ++c) {
         const std::size_t i = *c;
         const double ri = pr[i];
         const PairParams& pp = wall.params[pmat[i]];
-        ContactHistory& h = wall_history[wi * count + i];
+        ContactHistory& h = wall_history[wi * stride + (i - own_lo)];
         if (!wall.acts_on(px[i])) {
           if (h.touching || h.bridge) h = ContactHistory{};
           continue;
@@ -689,72 +699,239 @@ void System::force_loop(bool kick) {
     }
   };
 
-  batches_.resize(static_cast<std::size_t>(nt));
-  thread_spill_.resize(static_cast<std::size_t>(nt));
-  auto rows = [&](std::size_t begin, std::size_t end, Vec3* WF, std::vector<ContactForce>* rec,
-                  std::vector<Spill>& spill, ContactBatch& b) {
-    Vec3* F = p_.f.data();
-    Vec3* T = p_.t.data();
-    std::fill(F + begin, F + end, Vec3{});
-    std::fill(T + begin, T + end, Vec3{});
-    spill.clear();
-    if (reference_kernel_) pairs_reference(begin, end, F, T, rec, spill);
-    else pairs_batched(begin, end, F, T, rec, spill, b);
-    walls(begin, end, F, T, WF, rec);
-  };
-  // The owner's last pass over its rows: the spills of earlier threads, in thread order, then
-  // gravity, and with `kick` the second half-kick.
-  const double h = 0.5 * dt;
-  auto finish = [&](std::size_t tid, std::size_t begin, std::size_t end) {
-    for (std::size_t t = 0; t < tid; ++t)
-      for (const Spill& s : thread_spill_[t].list)
-        if (s.j >= begin && s.j < end) {
-          p_.f[s.j] += s.f;
-          p_.t[s.j] += s.t;
-        }
-    for (std::size_t i = begin; i < end; ++i) {
-      p_.f[i] += p_.m[i] * gravity_;
-      if (kick && !p_.fixed[i]) {
-        p_.v[i] += (h * p_.inv_m[i]) * p_.f[i];
-        p_.w[i] += (h * p_.inv_i[i]) * p_.t[i];
-      }
-    }
-  };
+  std::fill(a.F, a.F + a.rows, Vec3{});
+  std::fill(a.T, a.T + a.rows, Vec3{});
+  if (reference_kernel_) pairs_reference(0, a.rows, a.F, a.T, records);
+  else pairs_batched(0, a.rows, a.F, a.T, records, batch);
+  walls(a.own_lo, a.own_hi, a.F, a.T, wall_sums, records);
+}
 
-  const std::size_t nw = walls_.size();
-  if (nt == 1) {
-    std::fill(wall_force_.begin(), wall_force_.end(), Vec3{});
-    records_.clear();
-    rows(0, n, wall_force_.data(), record_ ? &records_ : nullptr, thread_spill_[0].list, batches_[0]);
-    finish(0, 0, n);
-    return;
-  }
-  thread_wf_.assign(static_cast<std::size_t>(nt) * nw, Vec3{});
-  thread_records_.resize(static_cast<std::size_t>(nt));
-#pragma omp parallel num_threads(nt)
-  {
-    const std::size_t tid = static_cast<std::size_t>(omp_get_thread_num());
-    // A fixed partition of the rows, so the work split does not depend on the OpenMP runtime;
-    // step() moves the particles over the same partition.
-    const std::size_t begin = n * tid / nt, end = n * (tid + 1) / nt;
-    thread_records_[tid].clear();
-    rows(begin, end, thread_wf_.data() + tid * nw, record_ ? &thread_records_[tid] : nullptr,
-         thread_spill_[tid].list, batches_[tid]);
-#pragma omp barrier
-    finish(tid, begin, end);
-  }
-  if (record_) {
-    records_.clear();
-    for (const auto& r : thread_records_) records_.insert(records_.end(), r.begin(), r.end());
-  }
-  for (std::size_t wi = 0; wi < nw; ++wi) {
-    Vec3 sum;
-    for (int t = 0; t < nt; ++t) sum += thread_wf_[t * nw + wi];
-    wall_force_[wi] = sum;
+template <class Model>
+void System::force_loop(bool kick) {
+  const std::size_t n = p_.size();
+  const LoopArrays a{nlist_.offset.data(), nlist_.partner.data(), pos_.data(), active_.data(),
+                     hist_.data(), p_.x.data(), p_.v.data(), p_.w.data(), p_.r.data(),
+                     p_.material.data(), p_.f.data(), p_.t.data(), n, 0, n,
+                     wall_candidates_.data(), wall_hist_.data(), n};
+  std::fill(wall_force_.begin(), wall_force_.end(), Vec3{});
+  records_.clear();
+  batch_.resize(1);
+  forces<Model>(a, batch_[0], record_ ? &records_ : nullptr, wall_force_.data());
+  const double h = 0.5 * dt_;
+  for (std::size_t i = 0; i < n; ++i) {
+    p_.f[i] += p_.m[i] * gravity_;
+    if (kick && !p_.fixed[i]) {
+      p_.v[i] += (h * p_.inv_m[i]) * p_.f[i];
+      p_.w[i] += (h * p_.inv_i[i]) * p_.t[i];
+    }
   }
 }
 
+template <class Model>
+void System::force_loop_domains() {
+  synced_ = false;
+  const int nt = threads_;
+  const double h = 0.5 * dt_;
+  const Vec3 g = gravity_;
+  const bool record = record_;
+#pragma omp parallel num_threads(nt)
+  {
+    Domain& d = domains_[static_cast<std::size_t>(omp_get_thread_num())];
+    Particles& q = d.p;
+    const std::size_t lo = d.lo, hi = d.lo + (d.end - d.begin);
+    const LoopArrays a{d.offset.data(), d.partner.data(), d.pos.data(), d.active.data(),
+                       d.hist.data(), q.x.data(), q.v.data(), q.w.data(), q.r.data(),
+                       q.material.data(), q.f.data(), q.t.data(), q.size(), lo, hi,
+                       d.wall_candidates.data(), d.wall_hist.data(), hi - lo};
+    std::fill(d.wf.begin(), d.wf.end(), Vec3{});
+    d.records.clear();
+    forces<Model>(a, d.batch, record ? &d.records : nullptr, d.wf.data());
+    for (std::size_t i = lo; i < hi; ++i) {
+      q.f[i] += q.m[i] * g;
+      if (!q.fixed[i]) {
+        q.v[i] += (h * q.inv_m[i]) * q.f[i];
+        q.w[i] += (h * q.inv_i[i]) * q.t[i];
+      }
+    }
+  }
+  std::fill(wall_force_.begin(), wall_force_.end(), Vec3{});
+  records_.clear();
+  for (const Domain& d : domains_) {
+    for (std::size_t wi = 0; wi < wall_force_.size(); ++wi) wall_force_[wi] += d.wf[wi];
+    if (record_) records_.insert(records_.end(), d.records.begin(), d.records.end());
+  }
+}
+
+void System::split_domains() {
+  const std::size_t n = p_.size(), nw = walls_.size();
+  const auto nt = static_cast<std::size_t>(threads_);
+  domains_.resize(nt);
+  const std::uint32_t* off = nlist_.offset.data();
+  const std::uint32_t* part = nlist_.partner.data();
+#pragma omp parallel num_threads(threads_)
+  {
+    const auto tid = static_cast<std::size_t>(omp_get_thread_num());
+    Domain& d = domains_[tid];
+    d.begin = n * tid / nt;
+    d.end = n * (tid + 1) / nt;
+    const std::size_t b = d.begin, e = d.end, n_own = e - b;
+    // Ghosts: the rows below begin that have a partner here, and the partners of these rows
+    // from end on (a pair's row is its smaller index, so no other particle is reached).
+    std::vector<std::uint32_t> below, above;
+    for (std::size_t i = 0; i < b; ++i)
+      for (std::uint32_t k = off[i]; k < off[i + 1]; ++k)
+        if (part[k] >= b && part[k] < e) {
+          below.push_back(static_cast<std::uint32_t>(i));
+          break;
+        }
+    for (std::size_t i = b; i < e; ++i)
+      for (std::uint32_t k = off[i]; k < off[i + 1]; ++k)
+        if (part[k] >= e) above.push_back(part[k]);
+    std::sort(above.begin(), above.end());
+    above.erase(std::unique(above.begin(), above.end()), above.end());
+    d.lo = below.size();
+    const std::size_t lo = d.lo, hi = lo + n_own;
+    d.global = below;
+    for (std::size_t i = b; i < e; ++i) d.global.push_back(static_cast<std::uint32_t>(i));
+    d.global.insert(d.global.end(), above.begin(), above.end());
+    auto local = [&](std::uint32_t j) -> std::uint32_t {
+      if (j >= b && j < e) return static_cast<std::uint32_t>(lo + j - b);
+      return static_cast<std::uint32_t>(
+          hi + (std::lower_bound(above.begin(), above.end(), j) - above.begin()));
+    };
+    const std::size_t nl = d.global.size();
+    d.p.assign_selection(p_, d.global);
+    d.pos.resize(nl);
+    for (std::size_t l = 0; l < nl; ++l)
+      d.pos[l] = {d.p.x[l].x, d.p.x[l].y, d.p.x[l].z, d.p.r[l]};
+    d.offset.assign(nl + 1, 0);
+    d.partner.clear();
+    d.hist.clear();
+    d.active.clear();
+    for (std::size_t l = 0; l < nl; ++l) {
+      const std::uint32_t i = d.global[l];
+      if (l < hi)
+        for (std::uint32_t k = off[i]; k < off[i + 1]; ++k) {
+          const std::uint32_t j = part[k];
+          if (l < lo && (j < b || j >= e)) continue;  // a ghost row: only its pairs with owned
+          d.partner.push_back(local(j));
+          d.hist.push_back(hist_[k]);
+          d.active.push_back(active_[k]);
+        }
+      d.offset[l + 1] = static_cast<std::uint32_t>(d.partner.size());
+    }
+    d.wall_candidates.assign(nw, {});
+    d.wall_hist.resize(nw * n_own);
+    for (std::size_t w = 0; w < nw; ++w) {
+      for (const std::uint32_t i : wall_candidates_[w])
+        if (i >= b && i < e) d.wall_candidates[w].push_back(static_cast<std::uint32_t>(lo + i - b));
+      std::copy(wall_hist_.begin() + static_cast<std::ptrdiff_t>(w * n + b),
+                wall_hist_.begin() + static_cast<std::ptrdiff_t>(w * n + e),
+                d.wall_hist.begin() + static_cast<std::ptrdiff_t>(w * n_own));
+    }
+    d.wf.assign(nw, Vec3{});
+#pragma omp barrier
+    // Where each ghost's state is computed: its owner's domain (the partition is n t / nt).
+    d.ghosts.clear();
+    for (std::size_t l = 0; l < nl; ++l) {
+      if (l >= lo && l < hi) continue;
+      const std::uint32_t i = d.global[l];
+      std::size_t o = (i * nt) / n;
+      while (o + 1 < nt && domains_[o + 1].begin <= i) ++o;
+      while (domains_[o].begin > i) --o;
+      d.ghosts.push_back({static_cast<std::uint32_t>(l), static_cast<std::uint32_t>(o),
+                          static_cast<std::uint32_t>(domains_[o].lo + i - domains_[o].begin)});
+    }
+  }
+  domains_live_ = true;
+  synced_ = true;
+}
+
+void System::gather_domains() {
+  const std::size_t n = p_.size(), nw = walls_.size();
+#pragma omp parallel num_threads(threads_)
+  {
+    const Domain& d = domains_[static_cast<std::size_t>(omp_get_thread_num())];
+    const std::size_t b = d.begin, e = d.end, n_own = e - b;
+    for (std::size_t i = b; i < e; ++i) {
+      const std::size_t l = d.lo + i - b;
+      p_.x[i] = d.p.x[l];
+      p_.v[i] = d.p.v[l];
+      p_.w[i] = d.p.w[l];
+      p_.f[i] = d.p.f[l];
+      p_.t[i] = d.p.t[l];
+    }
+    // The owned rows hold all their pairs, in the global order.
+    const std::uint32_t k0 = d.offset[d.lo], k1 = d.offset[d.lo + n_own];
+    std::copy(d.hist.begin() + k0, d.hist.begin() + k1, hist_.begin() + nlist_.offset[b]);
+    std::copy(d.active.begin() + k0, d.active.begin() + k1, active_.begin() + nlist_.offset[b]);
+    for (std::size_t w = 0; w < nw; ++w)
+      std::copy(d.wall_hist.begin() + static_cast<std::ptrdiff_t>(w * n_own),
+                d.wall_hist.begin() + static_cast<std::ptrdiff_t>((w + 1) * n_own),
+                wall_hist_.begin() + static_cast<std::ptrdiff_t>(w * n + b));
+  }
+  synced_ = true;
+}
+
+void System::step_domains() {
+  if (!domains_live_) {
+    if (!nlist_.built_for(p_.size())) rebuild_neighbors();
+    split_domains();
+  }
+  synced_ = false;  // from the first half-kick on, the domains are ahead of p_
+  const double h = 0.5 * dt_, dt = dt_;
+  const bool periodic = box_.any_periodic();
+  const Box box = box_;
+  const NeighborList& nl = nlist_;
+  bool moved = false;
+#pragma omp parallel num_threads(threads_) reduction(|| : moved)
+  {
+    Domain& d = domains_[static_cast<std::size_t>(omp_get_thread_num())];
+    Particles& q = d.p;
+    Vec3* __restrict x = q.x.data();
+    Vec3* __restrict v = q.v.data();
+    Vec3* __restrict w = q.w.data();
+    Packed* __restrict pos = d.pos.data();
+    const std::size_t lo = d.lo, hi = d.lo + (d.end - d.begin), b = d.begin;
+    for (std::size_t i = lo; i < hi; ++i) {
+      if (!q.fixed[i]) {
+        v[i] += (h * q.inv_m[i]) * q.f[i];
+        w[i] += (h * q.inv_i[i]) * q.t[i];
+      }
+      Vec3 xi = x[i] + dt * v[i];
+      if (periodic) box.wrap(xi);
+      x[i] = xi;
+      pos[i] = {xi.x, xi.y, xi.z, q.r[i]};
+      moved = moved || nl.moved_too_far(b + i - lo, xi, box);
+    }
+#pragma omp barrier
+    for (const GhostSource& s : d.ghosts) {
+      const Particles& o = domains_[s.domain].p;
+      x[s.local] = o.x[s.src];
+      v[s.local] = o.v[s.src];
+      w[s.local] = o.w[s.src];
+      pos[s.local] = {x[s.local].x, x[s.local].y, x[s.local].z, q.r[s.local]};
+    }
+  }
+  ++steps_;
+  time_ = static_cast<double>(steps_) * dt_;
+  for (auto& wl : walls_) wl.point += dt_ * wl.velocity;
+  if (moved) {
+    gather_domains();
+    rebuild_neighbors();
+    split_domains();
+  }
+  std::visit([this](auto model) { force_loop_domains<decltype(model)>(); }, model_);
+}
+
+void System::set_threads(int threads) {
+  sync();
+  domains_live_ = false;
+  threads_ = threads < 1 ? 1 : threads;
+}
+
 Energy System::energy() const {
+  sync();
   Energy e;
   const std::size_t n = p_.size();
   for (std::size_t i = 0; i < n; ++i) {
@@ -784,6 +961,7 @@ Energy System::energy() const {
 }
 
 Overlap System::largest_overlap() const {
+  sync();
   Overlap o;
   const std::size_t n = p_.size();
   for (std::size_t i = 0; i < n; ++i) {
@@ -805,6 +983,7 @@ Overlap System::largest_overlap() const {
 }
 
 double System::kinetic_energy() const {
+  sync();
   double e = 0;
   for (std::size_t i = 0; i < p_.size(); ++i)
     if (!p_.fixed[i]) e += p_.m[i] * norm2(p_.v[i]) + norm2(p_.w[i]) / p_.inv_i[i];
@@ -816,6 +995,7 @@ std::size_t System::free_particles() const {
 }
 
 Vec3 System::momentum() const {
+  sync();
   Vec3 pm;
   for (std::size_t i = 0; i < p_.size(); ++i)
     if (!p_.fixed[i]) pm += p_.m[i] * p_.v[i];
@@ -823,6 +1003,7 @@ Vec3 System::momentum() const {
 }
 
 std::size_t System::contacts() const {
+  sync();
   std::size_t c = 0;
   for (const auto& h : hist_) c += h.touching;
   for (const auto& h : wall_hist_) c += h.touching;
@@ -830,6 +1011,7 @@ std::size_t System::contacts() const {
 }
 
 std::size_t System::bridges() const {
+  sync();
   std::size_t c = 0;
   for (const auto& h : hist_) c += h.bridge;
   for (const auto& h : wall_hist_) c += h.bridge;
@@ -903,6 +1085,7 @@ struct Restorer {
 }  // namespace
 
 void System::save_state(StateArchive& ar, const std::string& prefix) const {
+  sync();
   const std::string pp = prefix + "particles/";
   ar.put(pp + "count", static_cast<double>(p_.size()));
   ar.put(pp + "x", p_.x);
@@ -1056,6 +1239,8 @@ void System::restore_state(const StateArchive& ar, const std::string& prefix) {
   for (std::size_t i = 0; i < n; ++i) index_of_id_[p_.id[i] - id_base_] = static_cast<int>(i);
   refresh_packed_positions();
   records_.clear();
+  domains_live_ = false;  // split again from the restored state at the next step
+  synced_ = true;
 }
 
 }  // namespace wetdem

@@ -85,16 +85,31 @@ class System {
   long step_count() const { return steps_; }
   int threads() const { return threads_; }
   const Box& box() const { return box_; }
-  const Particles& particles() const { return p_; }
-  Particles& particles() { return p_; }
+  const Particles& particles() const {
+    sync();
+    return p_;
+  }
+  // For changes from outside: a threaded run's domains are rebuilt from the particles at the
+  // next step.
+  Particles& particles() {
+    sync();
+    domains_live_ = false;
+    return p_;
+  }
   const PairTable& pair_table() const { return table_; }
   const std::vector<Wall>& walls() const { return walls_; }
   // The force the particles exert on each wall in the last force computation (contacts and
   // bridges; the glued grains of a rough wall are particles, their forces are in particles().f).
   const std::vector<Vec3>& wall_forces() const { return wall_force_; }
   const NeighborList& neighbors() const { return nlist_; }
-  const std::vector<ContactHistory>& pair_history() const { return hist_; }
-  const std::vector<ContactHistory>& wall_history() const { return wall_hist_; }  // [w * N + i]
+  const std::vector<ContactHistory>& pair_history() const {
+    sync();
+    return hist_;
+  }
+  const std::vector<ContactHistory>& wall_history() const {  // [w * N + i]
+    sync();
+    return wall_hist_;
+  }
   bool has_rolling() const;
   bool has_capillary() const;
   double reach() const { return reach_; }  // skin + largest rupture distance
@@ -107,7 +122,7 @@ class System {
   void set_dt(double dt) { dt_ = dt; }
   void reset_clock() { time_ = 0; steps_ = 0; }
   void set_wall_velocity(std::size_t wall, const Vec3& v) { walls_[wall].velocity = v; }
-  void set_threads(int threads) { threads_ = threads < 1 ? 1 : threads; }
+  void set_threads(int threads);
   // While on, each force computation lists every contact's force and branch (touching pairs,
   // bridges across a gap, walls) in contact_forces(), in a fixed order. Off between samples.
   void set_record_contacts(bool on) { record_ = on; }
@@ -146,10 +161,26 @@ class System {
   static int saved_threads(const StateArchive& ar, const std::string& prefix = "system/");
 
  private:
-  // The forces at the current state; with `kick`, each thread also ends with the second
-  // half-kick of its particles (the velocity Verlet step's last part).
+  struct LoopArrays;
+  // The forces at the current state on one thread; with `kick`, it ends with the second
+  // half-kick (the velocity Verlet step's last part).
   template <class Model>
   void force_loop(bool kick);
+  // A step on more than one thread: each thread steps its own domain (below).
+  void step_domains();
+  template <class Model>
+  void force_loop_domains();
+  template <class Model>
+  void forces(const LoopArrays& a, ContactBatch& batch, std::vector<ContactForce>* records,
+              Vec3* wall_sums) const;
+  void split_domains();
+  void gather_domains();
+  // A threaded run keeps its state in the domains between rebuilds; this brings p_, hist_,
+  // active_ and wall_hist_ up to date before they are read. They are a cache of the domains'
+  // state there, which is why a const accessor may fill them.
+  void sync() const {
+    if (domains_live_ && !synced_) const_cast<System*>(this)->gather_domains();
+  }
   void rebuild_neighbors();
   void sort_particles(std::vector<std::uint32_t>& order) const;
   void refresh_packed_positions();
@@ -179,23 +210,43 @@ class System {
   std::vector<Packed> pos_;  // positions and radii together, as the pair loop reads them
   std::vector<std::vector<std::uint32_t>> wall_candidates_;  // per wall, rebuilt with the list
   std::vector<ContactHistory> wall_hist_;  // [w * N + i]
-  // A thread's forces on particles beyond its own rows, added by their owner after the loop.
-  struct Spill {
-    std::uint32_t j;
-    Vec3 f, t;
-  };
-  // One cache line per thread's list: a push_back writes the list's end pointer, and lists on
-  // one line would bounce it between the cores.
-  struct alignas(64) SpillList {
-    std::vector<Spill> list;
-  };
-  std::vector<SpillList> thread_spill_;  // per thread
-  std::vector<Vec3> wall_force_, thread_wf_;  // force of the particles on each wall
+  std::vector<Vec3> wall_force_;  // force of the particles on each wall
   bool record_ = false;
   bool reference_kernel_ = false;
-  std::vector<ContactBatch> batches_;  // per thread
+  std::vector<ContactBatch> batch_;  // one, for the one-thread loop
+  // A threaded run splits the particles into one domain per thread: rows [begin, end) of the
+  // (sorted) order, with private copies of those particles, of the ghosts their pairs reach and
+  // of the histories of those pairs, in the global order restricted to them (ghosts below begin,
+  // the owned particles, ghosts from end). A pair whose particles belong to two domains is
+  // evaluated by both, from identical copies of its inputs, so both keep identical histories;
+  // each applies the force only to its own particle. During a step no thread reads or writes
+  // another's arrays except to copy its ghosts' positions and velocities after the drift. Each
+  // owned particle's force is summed in the same order as on one thread, so the trajectories do
+  // not depend on the thread count. Rebuilt from p_ at each neighbour-list rebuild.
+  struct GhostSource {
+    std::uint32_t local, domain, src;  // ghost's local index; its owner and index there
+  };
+  struct alignas(64) Domain {
+    std::size_t begin = 0, end = 0;  // owned particles: global indices [begin, end)
+    std::size_t lo = 0;              // ghosts below begin; owned g is local lo + g - begin
+    std::vector<std::uint32_t> global;  // local -> global index
+    std::vector<GhostSource> ghosts;
+    Particles p;
+    std::vector<Packed> pos;
+    std::vector<std::uint32_t> offset, partner;  // local rows and partners; a pair's row is its
+                                                 // smaller global index, as in nlist_
+    std::vector<ContactHistory> hist;
+    std::vector<std::uint8_t> active;
+    std::vector<std::vector<std::uint32_t>> wall_candidates;  // local indices, owned only
+    std::vector<ContactHistory> wall_hist;                    // [w * (end - begin) + l - lo]
+    std::vector<Vec3> wf;
+    std::vector<ContactForce> records;
+    ContactBatch batch;
+  };
+  std::vector<Domain> domains_;
+  bool domains_live_ = false;  // the domains hold the state (threads_ > 1)
+  bool synced_ = true;         // p_, hist_, active_, wall_hist_ equal the domains' state
   std::vector<ContactForce> records_;
-  std::vector<std::vector<ContactForce>> thread_records_;
 };
 
 }  // namespace wetdem
