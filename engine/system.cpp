@@ -731,8 +731,6 @@ template <class Model>
 void System::force_loop_domains() {
   synced_ = false;
   const int nt = threads_;
-  const double h = 0.5 * dt_;
-  const Vec3 g = gravity_;
   const bool record = record_;
 #pragma omp parallel num_threads(nt)
   {
@@ -746,14 +744,11 @@ void System::force_loop_domains() {
     std::fill(d.wf.begin(), d.wf.end(), Vec3{});
     d.records.clear();
     forces<Model>(a, d.batch, record ? &d.records : nullptr, d.wf.data());
-    for (std::size_t i = lo; i < hi; ++i) {
-      q.f[i] += q.m[i] * g;
-      if (!q.fixed[i]) {
-        q.v[i] += (h * q.inv_m[i]) * q.f[i];
-        q.w[i] += (h * q.inv_i[i]) * q.t[i];
-      }
-    }
   }
+  // Gravity and the second half-kick are left to the next step's first pass over the particles
+  // (or to gather_domains()), which saves a pass over them.
+  kick_pending_ = true;
+  pending_h_ = 0.5 * dt_;
   std::fill(wall_force_.begin(), wall_force_.end(), Vec3{});
   records_.clear();
   for (const Domain& d : domains_) {
@@ -768,12 +763,16 @@ void System::split_domains() {
   domains_.resize(nt);
   const std::uint32_t* off = nlist_.offset.data();
   const std::uint32_t* part = nlist_.partner.data();
+  // Equal numbers of particles. (Equal shares of listed pairs plus a per-particle cost were
+  // measured no faster.) The results do not depend on where the cuts fall.
+  std::vector<std::size_t> cut(nt + 1);
+  for (std::size_t t = 0; t <= nt; ++t) cut[t] = n * t / nt;
 #pragma omp parallel num_threads(threads_)
   {
     const auto tid = static_cast<std::size_t>(omp_get_thread_num());
     Domain& d = domains_[tid];
-    d.begin = n * tid / nt;
-    d.end = n * (tid + 1) / nt;
+    d.begin = cut[tid];
+    d.end = cut[tid + 1];
     const std::size_t b = d.begin, e = d.end, n_own = e - b;
     // Ghosts: the rows below begin that have a partner here, and the partners of these rows
     // from end on (a pair's row is its smaller index, so no other particle is reached).
@@ -831,20 +830,35 @@ void System::split_domains() {
     }
     d.wf.assign(nw, Vec3{});
 #pragma omp barrier
-    // Where each ghost's state is computed: its owner's domain (the partition is n t / nt).
+    // Where each ghost's state is computed: its owner's domain.
     d.ghosts.clear();
     for (std::size_t l = 0; l < nl; ++l) {
       if (l >= lo && l < hi) continue;
       const std::uint32_t i = d.global[l];
-      std::size_t o = (i * nt) / n;
-      while (o + 1 < nt && domains_[o + 1].begin <= i) ++o;
-      while (domains_[o].begin > i) --o;
+      const auto o = static_cast<std::size_t>(std::upper_bound(cut.begin(), cut.end(), i) - cut.begin() - 1);
       d.ghosts.push_back({static_cast<std::uint32_t>(l), static_cast<std::uint32_t>(o),
                           static_cast<std::uint32_t>(domains_[o].lo + i - domains_[o].begin)});
+    }
+#pragma omp barrier
+    // What this domain exports: its particles that are ghosts elsewhere, written to `out` after
+    // each drift, so the other threads read that compact buffer and not the lines this thread
+    // works on.
+    d.exports.clear();
+    for (const Domain& other : domains_)
+      for (const GhostSource& g : other.ghosts)
+        if (g.domain == tid) d.exports.push_back(g.src);
+    std::sort(d.exports.begin(), d.exports.end());
+    d.exports.erase(std::unique(d.exports.begin(), d.exports.end()), d.exports.end());
+    d.out.resize(d.exports.size());
+#pragma omp barrier
+    for (GhostSource& g : d.ghosts) {
+      const auto& ex = domains_[g.domain].exports;
+      g.src = static_cast<std::uint32_t>(std::lower_bound(ex.begin(), ex.end(), g.src) - ex.begin());
     }
   }
   domains_live_ = true;
   synced_ = true;
+  kick_pending_ = false;
 }
 
 void System::gather_domains() {
@@ -853,6 +867,7 @@ void System::gather_domains() {
   {
     const Domain& d = domains_[static_cast<std::size_t>(omp_get_thread_num())];
     const std::size_t b = d.begin, e = d.end, n_own = e - b;
+    const bool pending = kick_pending_;
     for (std::size_t i = b; i < e; ++i) {
       const std::size_t l = d.lo + i - b;
       p_.x[i] = d.p.x[l];
@@ -860,6 +875,13 @@ void System::gather_domains() {
       p_.w[i] = d.p.w[l];
       p_.f[i] = d.p.f[l];
       p_.t[i] = d.p.t[l];
+      if (pending) {  // as the next step will do it
+        p_.f[i] += p_.m[i] * gravity_;
+        if (!p_.fixed[i]) {
+          p_.v[i] += (pending_h_ * p_.inv_m[i]) * p_.f[i];
+          p_.w[i] += (pending_h_ * p_.inv_i[i]) * p_.t[i];
+        }
+      }
     }
     // The owned rows hold all their pairs, in the global order.
     const std::uint32_t k0 = d.offset[d.lo], k1 = d.offset[d.lo + n_own];
@@ -880,6 +902,9 @@ void System::step_domains() {
   }
   synced_ = false;  // from the first half-kick on, the domains are ahead of p_
   const double h = 0.5 * dt_, dt = dt_;
+  const bool pending = kick_pending_;
+  const double hp = pending_h_;
+  const Vec3 g = gravity_;
   const bool periodic = box_.any_periodic();
   const Box box = box_;
   const NeighborList& nl = nlist_;
@@ -893,10 +918,19 @@ void System::step_domains() {
     Vec3* __restrict w = q.w.data();
     Packed* __restrict pos = d.pos.data();
     const std::size_t lo = d.lo, hi = d.lo + (d.end - d.begin), b = d.begin;
+    Vec3* __restrict f = q.f.data();
+    const Vec3* t = q.t.data();
     for (std::size_t i = lo; i < hi; ++i) {
+      if (pending) {  // the last step's end: gravity and its second half-kick
+        f[i] += q.m[i] * g;
+        if (!q.fixed[i]) {
+          v[i] += (hp * q.inv_m[i]) * f[i];
+          w[i] += (hp * q.inv_i[i]) * t[i];
+        }
+      }
       if (!q.fixed[i]) {
-        v[i] += (h * q.inv_m[i]) * q.f[i];
-        w[i] += (h * q.inv_i[i]) * q.t[i];
+        v[i] += (h * q.inv_m[i]) * f[i];
+        w[i] += (h * q.inv_i[i]) * t[i];
       }
       Vec3 xi = x[i] + dt * v[i];
       if (periodic) box.wrap(xi);
@@ -904,15 +938,20 @@ void System::step_domains() {
       pos[i] = {xi.x, xi.y, xi.z, q.r[i]};
       moved = moved || nl.moved_too_far(b + i - lo, xi, box);
     }
+    for (std::size_t k = 0; k < d.exports.size(); ++k) {
+      const std::uint32_t i = d.exports[k];
+      d.out[k] = {x[i], v[i], w[i]};
+    }
 #pragma omp barrier
     for (const GhostSource& s : d.ghosts) {
-      const Particles& o = domains_[s.domain].p;
-      x[s.local] = o.x[s.src];
-      v[s.local] = o.v[s.src];
-      w[s.local] = o.w[s.src];
-      pos[s.local] = {x[s.local].x, x[s.local].y, x[s.local].z, q.r[s.local]};
+      const GhostState& o = domains_[s.domain].out[s.src];
+      x[s.local] = o.x;
+      v[s.local] = o.v;
+      w[s.local] = o.w;
+      pos[s.local] = {o.x.x, o.x.y, o.x.z, q.r[s.local]};
     }
   }
+  kick_pending_ = false;
   ++steps_;
   time_ = static_cast<double>(steps_) * dt_;
   for (auto& wl : walls_) wl.point += dt_ * wl.velocity;
@@ -1241,6 +1280,7 @@ void System::restore_state(const StateArchive& ar, const std::string& prefix) {
   records_.clear();
   domains_live_ = false;  // split again from the restored state at the next step
   synced_ = true;
+  kick_pending_ = false;
 }
 
 }  // namespace wetdem

@@ -224,13 +224,18 @@ class System {
   // owned particle's force is summed in the same order as on one thread, so the trajectories do
   // not depend on the thread count. Rebuilt from p_ at each neighbour-list rebuild.
   struct GhostSource {
-    std::uint32_t local, domain, src;  // ghost's local index; its owner and index there
+    std::uint32_t local, domain, src;  // ghost's local index; its owner and its place in `out`
+  };
+  struct GhostState {
+    Vec3 x, v, w;
   };
   struct alignas(64) Domain {
     std::size_t begin = 0, end = 0;  // owned particles: global indices [begin, end)
     std::size_t lo = 0;              // ghosts below begin; owned g is local lo + g - begin
     std::vector<std::uint32_t> global;  // local -> global index
     std::vector<GhostSource> ghosts;
+    std::vector<std::uint32_t> exports;  // local indices of owned particles that are ghosts elsewhere
+    std::vector<GhostState> out;         // their state after each drift
     Particles p;
     std::vector<Packed> pos;
     std::vector<std::uint32_t> offset, partner;  // local rows and partners; a pair's row is its
@@ -246,6 +251,8 @@ class System {
   std::vector<Domain> domains_;
   bool domains_live_ = false;  // the domains hold the state (threads_ > 1)
   bool synced_ = true;         // p_, hist_, active_, wall_hist_ equal the domains' state
+  bool kick_pending_ = false;  // the domains' last forces still lack gravity and the half-kick
+  double pending_h_ = 0;       // of that step: dt / 2
   std::vector<ContactForce> records_;
 };
 
