@@ -149,8 +149,10 @@ class System {
   // positions at its build, the pair and wall contact histories and the wall candidate lists.
   // What follows from the scene alone (pair table, contact model, walls' bounds, gravity) comes
   // from the constructing scene. A System constructed from the same Scene, given restore_state(),
-  // continues bit for bit as the saved one, provided it runs on the same number of threads
-  // (saved_threads(); the per-thread force sums depend on it). restore_state() throws
+  // continues bit for bit as the saved one, on any number of threads (threaded steps sum each
+  // particle's forces in the one-thread order; only the wall-force sums over the threads'
+  // domains and the order of the recorded contacts follow the thread count, to round-off).
+  // saved_threads() tells the count the saved run used. restore_state() throws
   // std::runtime_error, leaving the system unchanged, when the checkpoint is incomplete or of
   // another scene: particle or wall count, particle ids, radii, masses, materials, fixedness,
   // wall normals, skin or interaction range differ. (Other scene changes, such as a surface

@@ -247,6 +247,27 @@ TEST_F(CheckpointTest, RestartedRunContinuesBitForBit) {
   }
 }
 
+TEST_F(CheckpointTest, ResumedOnAnotherThreadCountContinuesBitForBit) {
+  // A threaded step sums each particle's forces in the one-thread order (engine/system.hpp,
+  // Domain), so a checkpoint of a two-thread run resumed on one thread continues exactly as a
+  // one-thread run from the start, and the other way round.
+  const Scene scene = wet_box();
+  const long n = 3000, k = 1100;
+  for (const auto& [before, after] : {std::pair{2, 1}, std::pair{1, 2}}) {
+    SCOPED_TRACE("threads " + std::to_string(before) + " then " + std::to_string(after));
+    System straight(scene, after), first(scene, before);
+    straight.run(n);
+    first.run(k);
+    const StateArchive ar = round_trip(saved(first), path("threads.h5"));
+    EXPECT_EQ(System::saved_threads(ar), before);
+    System resumed(scene, after);
+    resumed.restore_state(ar);
+    resumed.run(n - k);
+    EXPECT_GT(resumed.neighbors().builds, 3);
+    expect_identical(straight, resumed);
+  }
+}
+
 TEST_F(CheckpointTest, RestartRightAfterARebuildAndAtStepZero) {
   // The edge cases of the list's life: a checkpoint taken in the step that rebuilt it, and one of
   // the freshly constructed system.

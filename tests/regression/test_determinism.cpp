@@ -1,6 +1,6 @@
 // Determinism and thread invariance on a ~50-particle polydisperse wet box with walls
-// (STYLE.md regression tests): the same scene and thread count give bit-identical states; 1 and
-// 2 threads agree to round-off; the contact history survives neighbour-list rebuilds.
+// (STYLE.md regression tests): the same scene and thread count give bit-identical states; so do
+// different thread counts; the contact history survives neighbour-list rebuilds.
 #include <gtest/gtest.h>
 
 #include <cstring>
@@ -79,20 +79,67 @@ TEST(Determinism, SameThreadCountIsBitIdentical) {
   }
 }
 
-TEST(Determinism, OneAndTwoThreadsAgreeToRoundOff) {
-  // Summation order differs between thread counts, so only round-off may differ; over 200 steps
-  // of a dense bed that stays far below 1e-9 of the typical scale.
-  System a(wet_box(), 1), b(wet_box(), 2);
-  a.run(200);
-  b.run(200);
-  const auto& pa = a.particles();
-  const auto& pb = b.particles();
-  double fscale = 0;
-  for (std::size_t i = 0; i < pa.size(); ++i) fscale = std::max(fscale, norm(pa.f[i]));
-  for (std::size_t i = 0; i < pa.size(); ++i) {
-    EXPECT_LT(norm(pa.x[i] - pb.x[i]), 1e-12) << i;
-    EXPECT_LT(norm(pa.f[i] - pb.f[i]), 1e-9 * fscale) << i;
+// Threaded steps run on per-thread domains that sum each particle's forces in the one-thread
+// order (engine/system.hpp, Domain), so the trajectories and contact histories do not depend on
+// the thread count, bit for bit. Only the sum of the wall forces over the domains is formed in
+// another order: it agrees to round-off (1e-12 of its scale). A re-sorted bed of 192 particles,
+// so the domains have ghosts on both sides and the run crosses rebuilds.
+TEST(Determinism, ThreadCountDoesNotChangeTrajectories) {
+  Scene scene = wet_box(8);
+  scene.sort = true;
+  System one(scene, 1);
+  one.run(3000);
+  ASSERT_GT(one.neighbors().builds, 2) << "the run must cross neighbour-list rebuilds";
+  ASSERT_GT(one.bridges(), 0u);
+  for (int threads : {2, 3}) {
+    SCOPED_TRACE("threads = " + std::to_string(threads));
+    System many(scene, threads);
+    many.run(3000);
+    const auto s1 = state(one), sn = state(many);
+    ASSERT_EQ(s1.size(), sn.size());
+    EXPECT_EQ(0, std::memcmp(s1.data(), sn.data(), s1.size() * sizeof(double)));
+    EXPECT_EQ(one.particles().id, many.particles().id);
+    const auto& h1 = one.pair_history();
+    const auto& hn = many.pair_history();
+    ASSERT_EQ(h1.size(), hn.size());
+    std::size_t differ = 0;
+    for (std::size_t k = 0; k < h1.size(); ++k)
+      differ += !(h1[k].ft == hn[k].ft && h1[k].xr == hn[k].xr && h1[k].bridge == hn[k].bridge &&
+                  h1[k].touching == hn[k].touching);
+    EXPECT_EQ(differ, 0u) << "pair histories";
+    EXPECT_EQ(one.contacts(), many.contacts());
+    EXPECT_EQ(one.bridges(), many.bridges());
+    const Vec3 w1 = one.wall_forces()[0], wn = many.wall_forces()[0];
+    EXPECT_LT(norm(w1 - wn), 1e-12 * norm(w1));
   }
+}
+
+// A threaded run keeps its state in the domains and fills particles(), the histories and the
+// energies from them when they are read: reading must not change the run, and a change made
+// through particles() (as start_shear sets the glued grains' velocities), or a new time step,
+// must reach it as it reaches a one-thread run.
+TEST(Determinism, ReadingAndChangingAThreadedRun) {
+  Scene scene = wet_box(8);
+  scene.sort = true;
+  System quiet(scene, 2), read(scene, 2), one(scene, 1);
+  quiet.run(1500);
+  for (int s = 0; s < 1500; ++s) {
+    read.step();
+    EXPECT_GT(read.energy().kinetic + read.particles().x[0].z + read.largest_overlap().ratio, 0);
+  }
+  const auto sq = state(quiet), sr = state(read);
+  EXPECT_EQ(0, std::memcmp(sq.data(), sr.data(), sq.size() * sizeof(double))) << "reading";
+
+  one.run(1500);
+  for (System* sys : {&one, &quiet}) {
+    Particles& p = sys->particles();
+    p.v[static_cast<std::size_t>(sys->index_of(7))] = {0.2, -0.1, 0.05};
+    sys->set_dt(0.5 * sys->dt());
+    sys->run(700);
+  }
+  const auto s1 = state(one), s2 = state(quiet);
+  EXPECT_EQ(0, std::memcmp(s1.data(), s2.data(), s1.size() * sizeof(double))) << "changing";
+  EXPECT_NE(0, std::memcmp(s1.data(), sq.data(), std::min(s1.size(), sq.size()) * sizeof(double)));
 }
 
 TEST(Determinism, ForcesAtStepZeroMatchStoredValues) {
