@@ -135,17 +135,20 @@ int bench_command(const BenchOptions& o) {
     }
     const long warm = std::lround(o.warmup / sys.dt());
     sys.run(warm);
+    const long builds0 = sys.neighbors().builds;
     const auto t0 = Clock::now();
     sys.run(o.steps);
     const double wall = std::chrono::duration<double>(Clock::now() - t0).count();
+    const long rebuilds = sys.neighbors().builds - builds0;
     const double n = static_cast<double>(sys.free_particles());
     const double psps = n * static_cast<double>(o.steps) / wall;
     std::printf("scene=%s mobile_particles=%.0f threads=%d dt=%.4g warmup_steps=%ld steps=%ld "
                 "wall_s=%.4g contacts_per_particle=%.3f bridges_per_particle=%.3f "
-                "neighbor_pairs_per_particle=%.3f\n",
+                "neighbor_pairs_per_particle=%.3f rebuilds=%ld\n",
                 o.scene.c_str(), n, o.threads, sys.dt(), warm, o.steps, wall,
                 static_cast<double>(sys.contacts()) / n, static_cast<double>(sys.bridges()) / n,
-                static_cast<double>(sys.neighbors().pairs()) / static_cast<double>(sys.particles().size()));
+                static_cast<double>(sys.neighbors().pairs()) / static_cast<double>(sys.particles().size()),
+                rebuilds);
     std::printf("particle_steps_per_second=%.6g\n", psps);
     return kExitOk;
   } catch (const InputError& e) {

@@ -1,5 +1,7 @@
 #include "engine/neighbor.hpp"
 
+#include <omp.h>
+
 #include <algorithm>
 #include <array>
 #include <cmath>
@@ -82,7 +84,7 @@ void NeighborList::restore_state(const StateArchive& ar, const std::string& pref
 }
 
 void NeighborList::build(const std::vector<Vec3>& x, const std::vector<double>& r, const Box& box,
-                         double reach, double skin) {
+                         double reach, double skin, int threads) {
   const std::size_t n = x.size();
   skin_ = skin;
   x_at_build_ = x;
@@ -146,29 +148,47 @@ void NeighborList::build(const std::vector<Vec3>& x, const std::vector<double>& 
     for (std::size_t i = 0; i < n; ++i) order_[fill[cell_of_[i]]++] = static_cast<std::uint32_t>(i);
   }
 
-  std::vector<std::uint32_t> row;
-  for (std::size_t i = 0; i < n; ++i) {
-    row.clear();
-    const int c = static_cast<int>(cell_of_[i]);
-    const int cx = c % nc[0], cy = (c / nc[0]) % nc[1], cz = c / (nc[0] * nc[1]);
-    std::array<int, 3> ax{}, ay{}, az{};
-    const int kx = axis_neighbors(cx, nc[0], box.periodic[0], ax);
-    const int ky = axis_neighbors(cy, nc[1], box.periodic[1], ay);
-    const int kz = axis_neighbors(cz, nc[2], box.periodic[2], az);
-    for (int a = 0; a < kz; ++a)
-      for (int b = 0; b < ky; ++b)
-        for (int d = 0; d < kx; ++d) {
-          const std::size_t q = (static_cast<std::size_t>(az[a]) * nc[1] + ay[b]) * nc[0] + ax[d];
-          for (std::uint32_t s = cell_start_[q]; s < cell_start_[q + 1]; ++s) {
-            const std::uint32_t j = order_[s];
-            if (j <= i) continue;
-            const double cut = r[i] + r[j] + reach;
-            if (norm2(box.min_image(x[i] - x[j])) < cut * cut) row.push_back(j);
+  // Rows in parallel over contiguous blocks, each block's partners gathered apart and then
+  // placed at its offset: the list is the same for any thread count.
+  const int nt = std::max(1, std::min<int>(threads, static_cast<int>(n)));
+  std::vector<std::vector<std::uint32_t>> block(static_cast<std::size_t>(nt));
+#pragma omp parallel num_threads(nt) if (nt > 1)
+  {
+    const auto t = static_cast<std::size_t>(omp_get_thread_num());
+    const std::size_t begin = n * t / nt, end = n * (t + 1) / nt;
+    std::vector<std::uint32_t>& out = block[t];
+    out.clear();
+    std::vector<std::uint32_t> row;
+    for (std::size_t i = begin; i < end; ++i) {
+      row.clear();
+      const int c = static_cast<int>(cell_of_[i]);
+      const int cx = c % nc[0], cy = (c / nc[0]) % nc[1], cz = c / (nc[0] * nc[1]);
+      std::array<int, 3> ax{}, ay{}, az{};
+      const int kx = axis_neighbors(cx, nc[0], box.periodic[0], ax);
+      const int ky = axis_neighbors(cy, nc[1], box.periodic[1], ay);
+      const int kz = axis_neighbors(cz, nc[2], box.periodic[2], az);
+      for (int a = 0; a < kz; ++a)
+        for (int b = 0; b < ky; ++b)
+          for (int d = 0; d < kx; ++d) {
+            const std::size_t q = (static_cast<std::size_t>(az[a]) * nc[1] + ay[b]) * nc[0] + ax[d];
+            for (std::uint32_t s = cell_start_[q]; s < cell_start_[q + 1]; ++s) {
+              const std::uint32_t j = order_[s];
+              if (j <= i) continue;
+              const double cut = r[i] + r[j] + reach;
+              if (norm2(box.min_image(x[i] - x[j])) < cut * cut) row.push_back(j);
+            }
           }
-        }
-    std::sort(row.begin(), row.end());
-    partner.insert(partner.end(), row.begin(), row.end());
-    offset[i + 1] = static_cast<std::uint32_t>(partner.size());
+      std::sort(row.begin(), row.end());
+      out.insert(out.end(), row.begin(), row.end());
+      offset[i + 1] = static_cast<std::uint32_t>(row.size());  // a count until the sums below
+    }
+#pragma omp barrier
+#pragma omp single
+    {
+      for (std::size_t i = 0; i < n; ++i) offset[i + 1] += offset[i];
+      partner.resize(offset[n]);
+    }
+    std::copy(out.begin(), out.end(), partner.begin() + offset[begin]);
   }
 }
 

@@ -17,7 +17,8 @@ namespace wetdem {
 class NeighborList {
  public:
   void build(const std::vector<Vec3>& x, const std::vector<double>& r, const Box& box,
-             double reach, double skin);
+             double reach, double skin,
+             int threads = 1);
   bool needs_rebuild(const std::vector<Vec3>& x, const Box& box, int threads = 1) const;
   // The pieces of needs_rebuild(), for a caller that visits the particles anyway: the list was
   // built for n particles, and particle i at x has moved more than skin/2 since.

@@ -168,9 +168,11 @@ void System::sort_particles(std::vector<std::uint32_t>& order) const {
 }
 
 void System::apply_order(const std::vector<std::uint32_t>& order) {
-  auto permute = [&order](auto& a) {
+  const auto n_order = static_cast<std::int64_t>(order.size());
+  auto permute = [&order, n_order, this](auto& a) {
     auto b = a;
-    for (std::size_t i = 0; i < order.size(); ++i) b[i] = a[order[i]];
+#pragma omp parallel for num_threads(threads_) if (threads_ > 1) schedule(static)
+    for (std::int64_t i = 0; i < n_order; ++i) b[i] = a[order[i]];
     a.swap(b);
   };
   permute(p_.x), permute(p_.v), permute(p_.w), permute(p_.f), permute(p_.t);
@@ -214,12 +216,14 @@ void System::rebuild_neighbors() {
       carried.push_back({static_cast<std::uint64_t>(a) << 32 | b, h});
     }
   if (sort_) apply_order(order);
-  nlist_.build(p_.x, p_.r, box_, reach_, skin_);
+  nlist_.build(p_.x, p_.r, box_, reach_, skin_, threads_);
   hist_.assign(nlist_.partner.size(), ContactHistory{});
   active_.assign(nlist_.partner.size(), 0);
-  std::sort(carried.begin(), carried.end(),
-            [](const Carried& u, const Carried& v) { return u.key < v.key; });
-  for (const Carried& c : carried) {
+  // Each carried pair finds its own slot: in any order, on any number of threads.
+  const auto n_carried = static_cast<std::int64_t>(carried.size());
+#pragma omp parallel for num_threads(threads_) if (threads_ > 1) schedule(static)
+  for (std::int64_t q = 0; q < n_carried; ++q) {
+    const Carried& c = carried[static_cast<std::size_t>(q)];
     const auto row = static_cast<std::uint32_t>(c.key >> 32);
     const auto partner = static_cast<std::uint32_t>(c.key & 0xffffffffu);
     const auto first = nlist_.partner.begin() + nlist_.offset[row];
