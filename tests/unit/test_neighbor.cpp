@@ -1,6 +1,7 @@
 // Neighbour lists against the brute-force O(N^2) oracle (Cabana neighbor_unit_test style): the
 // cell-list half list must hold exactly the pairs within R_i + R_j + reach, for random
-// polydisperse boxes, periodic on some or all axes, and for cells narrower than three per axis.
+// polydisperse boxes, periodic on some or all axes, and for cells narrower than three per axis;
+// built on several threads it is the one-thread list.
 #include <gtest/gtest.h>
 
 #include <random>
@@ -19,7 +20,7 @@ struct Case {
   double r_lo, r_hi, reach;
 };
 
-void check_against_brute_force(const Case& c, unsigned seed) {
+void check_against_brute_force(const Case& c, unsigned seed, int threads = 1) {
   std::mt19937_64 rng(seed);
   std::uniform_real_distribution<double> u01(0.0, 1.0);
   const Box box(c.periodic, {0, 0, 0}, c.len);
@@ -32,7 +33,13 @@ void check_against_brute_force(const Case& c, unsigned seed) {
     r[i] = c.r_lo + (c.r_hi - c.r_lo) * u01(rng);
   }
   NeighborList nl;
-  nl.build(x, r, box, c.reach, 0.1 * c.r_lo);
+  nl.build(x, r, box, c.reach, 0.1 * c.r_lo, threads);
+  if (threads > 1) {  // built in blocks of rows: the same list as on one thread
+    NeighborList one;
+    one.build(x, r, box, c.reach, 0.1 * c.r_lo, 1);
+    EXPECT_EQ(nl.offset, one.offset);
+    EXPECT_EQ(nl.partner, one.partner);
+  }
   std::set<std::pair<std::uint32_t, std::uint32_t>> listed;
   for (std::uint32_t i = 0; i < nl.size(); ++i)
     for (std::uint32_t k = nl.offset[i]; k < nl.offset[i + 1]; ++k) {
@@ -59,6 +66,12 @@ TEST(NeighborList, MatchesBruteForceFullyPeriodic) {
 TEST(NeighborList, MatchesBruteForcePeriodicInXOnly) {
   for (unsigned seed = 1; seed <= 5; ++seed)
     check_against_brute_force({{true, false, false}, {0.01, 0.02, 0.02}, 800, 4e-4, 6e-4, 5e-4}, seed);
+}
+
+TEST(NeighborList, MatchesBruteForceOnSeveralThreads) {
+  for (int threads : {2, 3})
+    check_against_brute_force({{true, false, false}, {0.01, 0.02, 0.02}, 800, 4e-4, 6e-4, 5e-4}, 11,
+                              threads);
 }
 
 TEST(NeighborList, MatchesBruteForceOpen) {
