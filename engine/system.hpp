@@ -221,8 +221,10 @@ class System {
   // of the histories of those pairs, in the global order restricted to them (ghosts below begin,
   // the owned particles, ghosts from end). A pair whose particles belong to two domains is
   // evaluated by both, from identical copies of its inputs, so both keep identical histories;
-  // each applies the force only to its own particle. During a step no thread reads or writes
-  // another's arrays except to copy its ghosts' positions and velocities after the drift. Each
+  // each applies the force only to its own particle. During a step no thread touches another's
+  // arrays: after the drift each writes its exported particles' state to `out`, and the others
+  // copy their ghosts from there (reading the owner's working arrays instead made their cache
+  // lines travel between the cores every step, and cost 10 % of the step). Each
   // owned particle's force is summed in the same order as on one thread, so the trajectories do
   // not depend on the thread count. Rebuilt from p_ at each neighbour-list rebuild.
   struct GhostSource {
