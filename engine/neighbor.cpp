@@ -152,9 +152,7 @@ void NeighborList::build(const std::vector<Vec3>& x, const std::vector<double>& 
   // placed at its offset: the list is the same for any thread count.
   const int nt = std::max(1, std::min<int>(threads, static_cast<int>(n)));
   std::vector<std::vector<std::uint32_t>> block(static_cast<std::size_t>(nt));
-#pragma omp parallel num_threads(nt) if (nt > 1)
-  {
-    const auto t = static_cast<std::size_t>(omp_get_thread_num());
+  auto build_block = [&](std::size_t t) {
     const std::size_t begin = n * t / nt, end = n * (t + 1) / nt;
     std::vector<std::uint32_t>& out = block[t];
     out.clear();
@@ -182,13 +180,21 @@ void NeighborList::build(const std::vector<Vec3>& x, const std::vector<double>& 
       out.insert(out.end(), row.begin(), row.end());
       offset[i + 1] = static_cast<std::uint32_t>(row.size());  // a count until the sums below
     }
+  };
+  // A thread takes every nt-th block, so a region given fewer threads than asked builds them all.
+#pragma omp parallel num_threads(nt) if (nt > 1)
+  {
+    const auto first = static_cast<std::size_t>(omp_get_thread_num());
+    const auto stride = static_cast<std::size_t>(omp_get_num_threads());
+    for (std::size_t t = first; t < static_cast<std::size_t>(nt); t += stride) build_block(t);
 #pragma omp barrier
 #pragma omp single
     {
       for (std::size_t i = 0; i < n; ++i) offset[i + 1] += offset[i];
       partner.resize(offset[n]);
     }
-    std::copy(out.begin(), out.end(), partner.begin() + offset[begin]);
+    for (std::size_t t = first; t < static_cast<std::size_t>(nt); t += stride)
+      std::copy(block[t].begin(), block[t].end(), partner.begin() + offset[n * t / nt]);
   }
 }
 

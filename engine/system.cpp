@@ -737,8 +737,9 @@ void System::force_loop_domains() {
   const int nt = threads_;
   const bool record = record_;
 #pragma omp parallel num_threads(nt)
-  {
-    Domain& d = domains_[static_cast<std::size_t>(omp_get_thread_num())];
+  for (std::size_t dom = static_cast<std::size_t>(omp_get_thread_num()); dom < domains_.size();
+         dom += static_cast<std::size_t>(omp_get_num_threads())) {
+    Domain& d = domains_[dom];
     Particles& q = d.p;
     const std::size_t lo = d.lo, hi = d.lo + (d.end - d.begin);
     const LoopArrays a{d.offset.data(), d.partner.data(), d.pos.data(), d.active.data(),
@@ -771,9 +772,10 @@ void System::split_domains() {
   // measured no faster.) The results do not depend on where the cuts fall.
   std::vector<std::size_t> cut(nt + 1);
   for (std::size_t t = 0; t <= nt; ++t) cut[t] = n * t / nt;
-#pragma omp parallel num_threads(threads_)
-  {
-    const auto tid = static_cast<std::size_t>(omp_get_thread_num());
+  // In four passes, each over the domains in parallel (a thread takes every nt-th domain, so
+  // a region given fewer threads than asked still builds them all): the local copies; where
+  // each ghost is owned; what each domain exports; where in the owner's exports each ghost is.
+  auto build_local = [&](std::size_t tid) {
     Domain& d = domains_[tid];
     d.begin = cut[tid];
     d.end = cut[tid + 1];
@@ -833,8 +835,11 @@ void System::split_domains() {
                 d.wall_hist.begin() + static_cast<std::ptrdiff_t>(w * n_own));
     }
     d.wf.assign(nw, Vec3{});
-#pragma omp barrier
+  };
+  auto find_owners = [&](std::size_t tid) {
     // Where each ghost's state is computed: its owner's domain.
+    Domain& d = domains_[tid];
+    const std::size_t lo = d.lo, hi = d.lo + (d.end - d.begin), nl = d.global.size();
     d.ghosts.clear();
     for (std::size_t l = 0; l < nl; ++l) {
       if (l >= lo && l < hi) continue;
@@ -843,7 +848,9 @@ void System::split_domains() {
       d.ghosts.push_back({static_cast<std::uint32_t>(l), static_cast<std::uint32_t>(o),
                           static_cast<std::uint32_t>(domains_[o].lo + i - domains_[o].begin)});
     }
-#pragma omp barrier
+  };
+  auto find_exports = [&](std::size_t tid) {
+    Domain& d = domains_[tid];
     // What this domain exports: its particles that are ghosts elsewhere, written to `out` after
     // each drift, so the other threads read that compact buffer and not the lines this thread
     // works on.
@@ -854,11 +861,25 @@ void System::split_domains() {
     std::sort(d.exports.begin(), d.exports.end());
     d.exports.erase(std::unique(d.exports.begin(), d.exports.end()), d.exports.end());
     d.out.resize(d.exports.size());
-#pragma omp barrier
+  };
+  auto point_ghosts = [&](std::size_t tid) {
+    Domain& d = domains_[tid];
     for (GhostSource& g : d.ghosts) {
       const auto& ex = domains_[g.domain].exports;
       g.src = static_cast<std::uint32_t>(std::lower_bound(ex.begin(), ex.end(), g.src) - ex.begin());
     }
+  };
+#pragma omp parallel num_threads(threads_)
+  {
+    const auto first = static_cast<std::size_t>(omp_get_thread_num());
+    const auto stride = static_cast<std::size_t>(omp_get_num_threads());
+    for (std::size_t t = first; t < nt; t += stride) build_local(t);
+#pragma omp barrier
+    for (std::size_t t = first; t < nt; t += stride) find_owners(t);
+#pragma omp barrier
+    for (std::size_t t = first; t < nt; t += stride) find_exports(t);
+#pragma omp barrier
+    for (std::size_t t = first; t < nt; t += stride) point_ghosts(t);
   }
   domains_live_ = true;
   synced_ = true;
@@ -868,8 +889,9 @@ void System::split_domains() {
 void System::gather_domains() {
   const std::size_t n = p_.size(), nw = walls_.size();
 #pragma omp parallel num_threads(threads_)
-  {
-    const Domain& d = domains_[static_cast<std::size_t>(omp_get_thread_num())];
+  for (std::size_t dom = static_cast<std::size_t>(omp_get_thread_num()); dom < domains_.size();
+         dom += static_cast<std::size_t>(omp_get_num_threads())) {
+    const Domain& d = domains_[dom];
     const std::size_t b = d.begin, e = d.end, n_own = e - b;
     const bool pending = kick_pending_;
     for (std::size_t i = b; i < e; ++i) {
@@ -915,7 +937,9 @@ void System::step_domains() {
   bool moved = false;
 #pragma omp parallel num_threads(threads_) reduction(|| : moved)
   {
-    Domain& d = domains_[static_cast<std::size_t>(omp_get_thread_num())];
+    for (std::size_t dom = static_cast<std::size_t>(omp_get_thread_num()); dom < domains_.size();
+           dom += static_cast<std::size_t>(omp_get_num_threads())) {
+    Domain& d = domains_[dom];
     Particles& q = d.p;
     Vec3* __restrict x = q.x.data();
     Vec3* __restrict v = q.v.data();
@@ -946,13 +970,23 @@ void System::step_domains() {
       const std::uint32_t i = d.exports[k];
       d.out[k] = {x[i], v[i], w[i]};
     }
+    }
 #pragma omp barrier
+    for (std::size_t dom = static_cast<std::size_t>(omp_get_thread_num()); dom < domains_.size();
+           dom += static_cast<std::size_t>(omp_get_num_threads())) {
+    Domain& d = domains_[dom];
+    Particles& q = d.p;
+    Vec3* __restrict x = q.x.data();
+    Vec3* __restrict v = q.v.data();
+    Vec3* __restrict w = q.w.data();
+    Packed* __restrict pos = d.pos.data();
     for (const GhostSource& s : d.ghosts) {
       const GhostState& o = domains_[s.domain].out[s.src];
       x[s.local] = o.x;
       v[s.local] = o.v;
       w[s.local] = o.w;
       pos[s.local] = {o.x.x, o.x.y, o.x.z, q.r[s.local]};
+    }
     }
   }
   kick_pending_ = false;

@@ -50,6 +50,12 @@ add_executable(wetdem_regression_tests
 target_link_libraries(wetdem_regression_tests PRIVATE wetdem_engine wetdem_db GTest::gtest_main
   wetdem_warnings)
 gtest_discover_tests(wetdem_regression_tests PROPERTIES LABELS regression DISCOVERY_TIMEOUT 60)
+# A runtime that gives a parallel region fewer threads than asked (here one, for runs asking two
+# and three) must still step every domain: the same trajectories, bit for bit.
+add_test(NAME determinism_thread_limit
+         COMMAND wetdem_regression_tests --gtest_filter=Determinism.*:CheckpointTest.Resumed*)
+set_tests_properties(determinism_thread_limit PROPERTIES LABELS regression
+                     ENVIRONMENT OMP_THREAD_LIMIT=1)
 
 # stress: the engine's guards against scenes that push it (time steps past the bound, strong
 # cohesion, fast shear, overlaps, zero gravity, wide size distributions); a minute or so in all.
