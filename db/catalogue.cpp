@@ -181,6 +181,16 @@ struct Catalogue::Impl {
     }
   }
   Stmt stmt(const std::string& sql) { return Stmt(db, sql, file); }
+  // A run's results become `results` (inside the caller's transaction).
+  void replace_results(const std::string& id, const std::map<std::string, double>& results) {
+    stmt("DELETE FROM results WHERE run_id = ?1").bind(1, id).step();
+    for (const auto& [key, value] : results)
+      stmt("INSERT INTO results(run_id, key, value) VALUES(?1, ?2, ?3)")
+          .bind(1, id)
+          .bind(2, key)
+          .bind(3, value)
+          .step();
+  }
 };
 
 Catalogue::Catalogue(std::unique_ptr<Impl> impl) : impl_(std::move(impl)) {}
@@ -434,13 +444,7 @@ void Catalogue::adopt_run_file(const std::string& id, const std::map<std::string
                                const std::string& message) {
   const std::string now = now_utc();
   impl_->transaction([&] {
-    impl_->stmt("DELETE FROM results WHERE run_id = ?1").bind(1, id).step();
-    for (const auto& [key, value] : results)
-      impl_->stmt("INSERT INTO results(run_id, key, value) VALUES(?1, ?2, ?3)")
-          .bind(1, id)
-          .bind(2, key)
-          .bind(3, value)
-          .step();
+    impl_->replace_results(id, results);
     impl_->stmt(
              "UPDATE attempts SET ended = ?2, outcome = 'done', message = ?3 "
              "WHERE run_id = ?1 AND ended IS NULL")
@@ -499,13 +503,7 @@ int Catalogue::reset_failed(const std::string& study) {
 
 void Catalogue::set_results(const std::string& id, const std::map<std::string, double>& results) {
   impl_->transaction([&] {
-    impl_->stmt("DELETE FROM results WHERE run_id = ?1").bind(1, id).step();
-    for (const auto& [key, value] : results)
-      impl_->stmt("INSERT INTO results(run_id, key, value) VALUES(?1, ?2, ?3)")
-          .bind(1, id)
-          .bind(2, key)
-          .bind(3, value)
-          .step();
+    impl_->replace_results(id, results);
   });
 }
 

@@ -1,6 +1,7 @@
 #include "engine/neighbor.hpp"
 
-#include <omp.h>
+#include "engine/parallel.hpp"
+
 
 #include <algorithm>
 #include <array>
@@ -181,20 +182,19 @@ void NeighborList::build(const std::vector<Vec3>& x, const std::vector<double>& 
       offset[i + 1] = static_cast<std::uint32_t>(row.size());  // a count until the sums below
     }
   };
-  // A thread takes every nt-th block, so a region given fewer threads than asked builds them all.
+  const auto blocks = static_cast<std::size_t>(nt);
 #pragma omp parallel num_threads(nt) if (nt > 1)
   {
-    const auto first = static_cast<std::size_t>(omp_get_thread_num());
-    const auto stride = static_cast<std::size_t>(omp_get_num_threads());
-    for (std::size_t t = first; t < static_cast<std::size_t>(nt); t += stride) build_block(t);
+    for_each_share(blocks, build_block);
 #pragma omp barrier
 #pragma omp single
     {
       for (std::size_t i = 0; i < n; ++i) offset[i + 1] += offset[i];
       partner.resize(offset[n]);
     }
-    for (std::size_t t = first; t < static_cast<std::size_t>(nt); t += stride)
+    for_each_share(blocks, [&](std::size_t t) {
       std::copy(block[t].begin(), block[t].end(), partner.begin() + offset[n * t / nt]);
+    });
   }
 }
 

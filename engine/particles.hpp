@@ -18,8 +18,10 @@ struct Particles {
   std::size_t size() const { return x.size(); }
   void add(std::int64_t id_, int material_, double radius, double density, const Vec3& x_,
            const Vec3& v_, const Vec3& w_, bool fixed_);
-  // Becomes the particles from[index[0]], from[index[1]], ... (every field).
-  void assign_selection(const Particles& from, const std::vector<std::uint32_t>& index);
+  // Becomes the particles from[index[0]], from[index[1]], ... (every field); `from` must be
+  // another object.
+  void assign_selection(const Particles& from, const std::vector<std::uint32_t>& index,
+                        int threads = 1);
 };
 
 }  // namespace wetdem

@@ -13,6 +13,7 @@
 #include "engine/contact/mindlin.hpp"
 #include "engine/contact/rolling.hpp"
 #include "engine/contact/willett.hpp"
+#include "engine/parallel.hpp"
 
 namespace wetdem {
 
@@ -33,10 +34,13 @@ void Particles::add(std::int64_t id_, int material_, double radius, double densi
   id.push_back(id_);
 }
 
-void Particles::assign_selection(const Particles& from, const std::vector<std::uint32_t>& index) {
-  auto pick = [&index](auto& to, const auto& src) {
+void Particles::assign_selection(const Particles& from, const std::vector<std::uint32_t>& index,
+                                 int threads) {
+  const auto count = static_cast<std::int64_t>(index.size());
+  auto pick = [&index, count, threads](auto& to, const auto& src) {
     to.resize(index.size());
-    for (std::size_t k = 0; k < index.size(); ++k) to[k] = src[index[k]];
+#pragma omp parallel for num_threads(threads) if (threads > 1) schedule(static)
+    for (std::int64_t k = 0; k < count; ++k) to[k] = src[index[k]];
   };
   pick(x, from.x), pick(v, from.v), pick(w, from.w), pick(f, from.f), pick(t, from.t);
   pick(r, from.r), pick(m, from.m), pick(inv_m, from.inv_m), pick(inv_i, from.inv_i);
@@ -168,16 +172,8 @@ void System::sort_particles(std::vector<std::uint32_t>& order) const {
 }
 
 void System::apply_order(const std::vector<std::uint32_t>& order) {
-  const auto n_order = static_cast<std::int64_t>(order.size());
-  auto permute = [&order, n_order, this](auto& a) {
-    auto b = a;
-#pragma omp parallel for num_threads(threads_) if (threads_ > 1) schedule(static)
-    for (std::int64_t i = 0; i < n_order; ++i) b[i] = a[order[i]];
-    a.swap(b);
-  };
-  permute(p_.x), permute(p_.v), permute(p_.w), permute(p_.f), permute(p_.t);
-  permute(p_.r), permute(p_.m), permute(p_.inv_m), permute(p_.inv_i);
-  permute(p_.material), permute(p_.fixed), permute(p_.id);
+  const Particles old = p_;
+  p_.assign_selection(old, order, threads_);
   const std::size_t n = p_.size();
   std::vector<ContactHistory> wh(wall_hist_.size());
   for (std::size_t w = 0; w < walls_.size(); ++w)
@@ -737,19 +733,18 @@ void System::force_loop_domains() {
   const int nt = threads_;
   const bool record = record_;
 #pragma omp parallel num_threads(nt)
-  for (std::size_t dom = static_cast<std::size_t>(omp_get_thread_num()); dom < domains_.size();
-         dom += static_cast<std::size_t>(omp_get_num_threads())) {
-    Domain& d = domains_[dom];
-    Particles& q = d.p;
-    const std::size_t lo = d.lo, hi = d.lo + (d.end - d.begin);
-    const LoopArrays a{d.offset.data(), d.partner.data(), d.pos.data(), d.active.data(),
-                       d.hist.data(), q.x.data(), q.v.data(), q.w.data(), q.r.data(),
-                       q.material.data(), q.f.data(), q.t.data(), q.size(), lo, hi,
-                       d.wall_candidates.data(), d.wall_hist.data(), hi - lo};
-    std::fill(d.wf.begin(), d.wf.end(), Vec3{});
-    d.records.clear();
-    forces<Model>(a, d.batch, record ? &d.records : nullptr, d.wf.data());
-  }
+  for_each_share(domains_.size(), [&](std::size_t dom) {
+      Domain& d = domains_[dom];
+      Particles& q = d.p;
+      const std::size_t lo = d.lo, hi = d.lo + (d.end - d.begin);
+      const LoopArrays a{d.offset.data(), d.partner.data(), d.pos.data(), d.active.data(),
+                         d.hist.data(), q.x.data(), q.v.data(), q.w.data(), q.r.data(),
+                         q.material.data(), q.f.data(), q.t.data(), q.size(), lo, hi,
+                         d.wall_candidates.data(), d.wall_hist.data(), hi - lo};
+      std::fill(d.wf.begin(), d.wf.end(), Vec3{});
+      d.records.clear();
+      forces<Model>(a, d.batch, record ? &d.records : nullptr, d.wf.data());
+  });
   // Gravity and the second half-kick are left to the next step's first pass over the particles
   // (or to gather_domains()), which saves a pass over them.
   kick_pending_ = true;
@@ -772,8 +767,7 @@ void System::split_domains() {
   // measured no faster.) The results do not depend on where the cuts fall.
   std::vector<std::size_t> cut(nt + 1);
   for (std::size_t t = 0; t <= nt; ++t) cut[t] = n * t / nt;
-  // In four passes, each over the domains in parallel (a thread takes every nt-th domain, so
-  // a region given fewer threads than asked still builds them all): the local copies; where
+  // In four passes, each over the domains in parallel: the local copies; where
   // each ghost is owned; what each domain exports; where in the owner's exports each ghost is.
   auto build_local = [&](std::size_t tid) {
     Domain& d = domains_[tid];
@@ -871,15 +865,13 @@ void System::split_domains() {
   };
 #pragma omp parallel num_threads(threads_)
   {
-    const auto first = static_cast<std::size_t>(omp_get_thread_num());
-    const auto stride = static_cast<std::size_t>(omp_get_num_threads());
-    for (std::size_t t = first; t < nt; t += stride) build_local(t);
+    for_each_share(nt, build_local);
 #pragma omp barrier
-    for (std::size_t t = first; t < nt; t += stride) find_owners(t);
+    for_each_share(nt, find_owners);
 #pragma omp barrier
-    for (std::size_t t = first; t < nt; t += stride) find_exports(t);
+    for_each_share(nt, find_exports);
 #pragma omp barrier
-    for (std::size_t t = first; t < nt; t += stride) point_ghosts(t);
+    for_each_share(nt, point_ghosts);
   }
   domains_live_ = true;
   synced_ = true;
@@ -889,35 +881,34 @@ void System::split_domains() {
 void System::gather_domains() {
   const std::size_t n = p_.size(), nw = walls_.size();
 #pragma omp parallel num_threads(threads_)
-  for (std::size_t dom = static_cast<std::size_t>(omp_get_thread_num()); dom < domains_.size();
-         dom += static_cast<std::size_t>(omp_get_num_threads())) {
-    const Domain& d = domains_[dom];
-    const std::size_t b = d.begin, e = d.end, n_own = e - b;
-    const bool pending = kick_pending_;
-    for (std::size_t i = b; i < e; ++i) {
-      const std::size_t l = d.lo + i - b;
-      p_.x[i] = d.p.x[l];
-      p_.v[i] = d.p.v[l];
-      p_.w[i] = d.p.w[l];
-      p_.f[i] = d.p.f[l];
-      p_.t[i] = d.p.t[l];
-      if (pending) {  // as the next step will do it
-        p_.f[i] += p_.m[i] * gravity_;
-        if (!p_.fixed[i]) {
-          p_.v[i] += (pending_h_ * p_.inv_m[i]) * p_.f[i];
-          p_.w[i] += (pending_h_ * p_.inv_i[i]) * p_.t[i];
+  for_each_share(domains_.size(), [&](std::size_t dom) {
+      const Domain& d = domains_[dom];
+      const std::size_t b = d.begin, e = d.end, n_own = e - b;
+      const bool pending = kick_pending_;
+      for (std::size_t i = b; i < e; ++i) {
+        const std::size_t l = d.lo + i - b;
+        p_.x[i] = d.p.x[l];
+        p_.v[i] = d.p.v[l];
+        p_.w[i] = d.p.w[l];
+        p_.f[i] = d.p.f[l];
+        p_.t[i] = d.p.t[l];
+        if (pending) {  // as the next step will do it
+          p_.f[i] += p_.m[i] * gravity_;
+          if (!p_.fixed[i]) {
+            p_.v[i] += (pending_h_ * p_.inv_m[i]) * p_.f[i];
+            p_.w[i] += (pending_h_ * p_.inv_i[i]) * p_.t[i];
+          }
         }
       }
-    }
-    // The owned rows hold all their pairs, in the global order.
-    const std::uint32_t k0 = d.offset[d.lo], k1 = d.offset[d.lo + n_own];
-    std::copy(d.hist.begin() + k0, d.hist.begin() + k1, hist_.begin() + nlist_.offset[b]);
-    std::copy(d.active.begin() + k0, d.active.begin() + k1, active_.begin() + nlist_.offset[b]);
-    for (std::size_t w = 0; w < nw; ++w)
-      std::copy(d.wall_hist.begin() + static_cast<std::ptrdiff_t>(w * n_own),
-                d.wall_hist.begin() + static_cast<std::ptrdiff_t>((w + 1) * n_own),
-                wall_hist_.begin() + static_cast<std::ptrdiff_t>(w * n + b));
-  }
+      // The owned rows hold all their pairs, in the global order.
+      const std::uint32_t k0 = d.offset[d.lo], k1 = d.offset[d.lo + n_own];
+      std::copy(d.hist.begin() + k0, d.hist.begin() + k1, hist_.begin() + nlist_.offset[b]);
+      std::copy(d.active.begin() + k0, d.active.begin() + k1, active_.begin() + nlist_.offset[b]);
+      for (std::size_t w = 0; w < nw; ++w)
+        std::copy(d.wall_hist.begin() + static_cast<std::ptrdiff_t>(w * n_own),
+                  d.wall_hist.begin() + static_cast<std::ptrdiff_t>((w + 1) * n_own),
+                  wall_hist_.begin() + static_cast<std::ptrdiff_t>(w * n + b));
+  });
   synced_ = true;
 }
 
@@ -937,57 +928,51 @@ void System::step_domains() {
   bool moved = false;
 #pragma omp parallel num_threads(threads_) reduction(|| : moved)
   {
-    for (std::size_t dom = static_cast<std::size_t>(omp_get_thread_num()); dom < domains_.size();
-           dom += static_cast<std::size_t>(omp_get_num_threads())) {
-    Domain& d = domains_[dom];
-    Particles& q = d.p;
-    Vec3* __restrict x = q.x.data();
-    Vec3* __restrict v = q.v.data();
-    Vec3* __restrict w = q.w.data();
-    Packed* __restrict pos = d.pos.data();
-    const std::size_t lo = d.lo, hi = d.lo + (d.end - d.begin), b = d.begin;
-    Vec3* __restrict f = q.f.data();
-    const Vec3* t = q.t.data();
-    for (std::size_t i = lo; i < hi; ++i) {
-      if (pending) {  // the last step's end: gravity and its second half-kick
-        f[i] += q.m[i] * g;
-        if (!q.fixed[i]) {
-          v[i] += (hp * q.inv_m[i]) * f[i];
-          w[i] += (hp * q.inv_i[i]) * t[i];
+    for_each_share(domains_.size(), [&](std::size_t dom) {
+      Domain& d = domains_[dom];
+      Particles& q = d.p;
+      Vec3* __restrict x = q.x.data();
+      Vec3* __restrict v = q.v.data();
+      Vec3* __restrict w = q.w.data();
+      Packed* __restrict pos = d.pos.data();
+      const std::size_t lo = d.lo, hi = d.lo + (d.end - d.begin), b = d.begin;
+      Vec3* __restrict f = q.f.data();
+      const Vec3* t = q.t.data();
+      for (std::size_t i = lo; i < hi; ++i) {
+        if (pending) {  // the last step's end: gravity and its second half-kick
+          f[i] += q.m[i] * g;
+          if (!q.fixed[i]) {
+            v[i] += (hp * q.inv_m[i]) * f[i];
+            w[i] += (hp * q.inv_i[i]) * t[i];
+          }
         }
+        if (!q.fixed[i]) {
+          v[i] += (h * q.inv_m[i]) * f[i];
+          w[i] += (h * q.inv_i[i]) * t[i];
+        }
+        Vec3 xi = x[i] + dt * v[i];
+        if (periodic) box.wrap(xi);
+        x[i] = xi;
+        pos[i] = {xi.x, xi.y, xi.z, q.r[i]};
+        moved = moved || nl.moved_too_far(b + i - lo, xi, box);
       }
-      if (!q.fixed[i]) {
-        v[i] += (h * q.inv_m[i]) * f[i];
-        w[i] += (h * q.inv_i[i]) * t[i];
+      for (std::size_t k = 0; k < d.exports.size(); ++k) {
+        const std::uint32_t i = d.exports[k];
+        d.out[k] = {x[i], v[i], w[i]};
       }
-      Vec3 xi = x[i] + dt * v[i];
-      if (periodic) box.wrap(xi);
-      x[i] = xi;
-      pos[i] = {xi.x, xi.y, xi.z, q.r[i]};
-      moved = moved || nl.moved_too_far(b + i - lo, xi, box);
-    }
-    for (std::size_t k = 0; k < d.exports.size(); ++k) {
-      const std::uint32_t i = d.exports[k];
-      d.out[k] = {x[i], v[i], w[i]};
-    }
-    }
+    });
 #pragma omp barrier
-    for (std::size_t dom = static_cast<std::size_t>(omp_get_thread_num()); dom < domains_.size();
-           dom += static_cast<std::size_t>(omp_get_num_threads())) {
-    Domain& d = domains_[dom];
-    Particles& q = d.p;
-    Vec3* __restrict x = q.x.data();
-    Vec3* __restrict v = q.v.data();
-    Vec3* __restrict w = q.w.data();
-    Packed* __restrict pos = d.pos.data();
-    for (const GhostSource& s : d.ghosts) {
-      const GhostState& o = domains_[s.domain].out[s.src];
-      x[s.local] = o.x;
-      v[s.local] = o.v;
-      w[s.local] = o.w;
-      pos[s.local] = {o.x.x, o.x.y, o.x.z, q.r[s.local]};
-    }
-    }
+    for_each_share(domains_.size(), [&](std::size_t dom) {
+      Domain& d = domains_[dom];
+      Particles& q = d.p;
+      for (const GhostSource& s : d.ghosts) {
+        const GhostState& o = domains_[s.domain].out[s.src];
+        q.x[s.local] = o.x;
+        q.v[s.local] = o.v;
+        q.w[s.local] = o.w;
+        d.pos[s.local] = {o.x.x, o.x.y, o.x.z, q.r[s.local]};
+      }
+    });
   }
   kick_pending_ = false;
   ++steps_;
