@@ -37,15 +37,11 @@ status_count() {  # how many runs of `study status DIR` are in state $2
 status_of() {  # the state `study status DIR` shows for run $2
   "$WETDEM" study status "$1" | awk -v r="$2" '$1 == r { print $6 }'
 }
-# Waits up to $1 seconds for the command after it to succeed.
-wait_for() {
-  local limit=$1
-  shift
-  for _ in $(seq 1 $((limit * 10))); do
-    "$@" && return 0
-    sleep 0.1
-  done
-  return 1
+# wait_for, stop_at (a run SIGSTOPped at the moment a test needs), run_processes, ...
+source "$(dirname "${BASH_SOURCE[0]}")/proc_common.sh"
+# The checkpoint phase the catalogue of study directory $1 records for run $2 (empty: none).
+checkpoint_phase() {
+  sqlite3 -cmd '.timeout 10000' "$1/catalogue.sqlite" "SELECT coalesce(checkpoint_phase, '') FROM runs WHERE id = '$2'" 2>/dev/null
 }
 
 # The undisturbed campaign every disturbed one is compared with: $T/ref.

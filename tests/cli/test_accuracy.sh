@@ -4,8 +4,9 @@
 #  - every run finishes, the table is printed with one row per variant, accuracy.csv has them
 #    all with finite errors for A/A0, and the SVG plots are written;
 #  - the skin variant changes only the order of round-off: its errors are small;
-#  - SIGTERM to the manager while runs are going exits 130 with the runs checkpointed, and the
-#    same command then finishes with the same table as an uninterrupted campaign (bit for bit);
+#  - SIGTERM to the manager while two runs are going (each stopped, SIGSTOP, once it is a second
+#    of CPU time into its run: tests/cli/proc_common.sh) exits 130 with the runs checkpointed, and
+#    the same command then finishes with the same table as an uninterrupted campaign (bit for bit);
 #  - run again, nothing is rerun (the run files keep their mtime) and the table is the same;
 #  - a bad accuracy file is exit 2 with file:line:col and nothing run.
 # Usage: test_accuracy.sh WETDEM SOURCE_DIR
@@ -13,7 +14,9 @@ set -u
 WETDEM=$1
 SRC=$2
 T=$(mktemp -d)
-trap 'rm -rf "$T"' EXIT
+pid=""
+trap '[ -n "$pid" ] && kill -KILL $pid 2>/dev/null; rm -rf "$T"' EXIT
+source "$(dirname "$0")/proc_common.sh"
 fails=0
 ok() { echo "ok: $*"; }
 bad() { echo "FAIL: $*"; fails=$((fails + 1)); }
@@ -59,18 +62,23 @@ skin_err=$(grep '^"skin"' "$T/a/accuracy.csv" | awk -F, '{ e = $7; if (e < 0) e 
 # Interrupted and resumed: the same table as the uninterrupted campaign.
 "$WETDEM" bench accuracy "$T/acc.toml" -o "$T/b" --checkpoint-every 1000 >"$T/b1.out" 2>"$T/b1.err" &
 pid=$!
-# Once two workers have started (their logs exist), give them 3 s to be inside their runs: a
-# SIGTERM then finds them depositing or shearing, and each writes a checkpoint of that phase.
-for _ in $(seq 1 300); do
-  [ "$(ls "$T"/b/runs/*/log.txt 2>/dev/null | wc -l)" -ge 2 ] && break
-  sleep 0.2
-done
-sleep 3
+# Each of the two runs stopped once it is inside its run (its SIGTERM handler is in place) and has
+# used a second of CPU time, whatever the load: a SIGTERM then finds it depositing, and it writes
+# a checkpoint of that phase. The manager is signalled, and each run continued once the SIGTERM
+# the manager passes on is pending there.
+acc_runs() { run_processes "$T/b" "$pid"; }
+into_run() {  # run $1 (pid $2) is a second into its run; 2: it finished
+  [ -f "$T/b/runs/$1/run.h5" ] && return 2
+  catches "$2" 15 && [ "$(cpu_seconds "$2")" -ge 1 ]
+}
+stop_at 600 2 acc_runs into_run || bad "precondition missed: 2 runs were not stopped inside their runs (${MISSED:+run $MISSED finished})"
 kill -TERM $pid
-wait $pid
+for p in "${STOPPED[@]}"; do continue_when_pending "$p" 15 60 || bad "the manager did not pass SIGTERM on to run pid $p in 60 s"; done
+wait_exit $pid 300
 rc=$?
 [ $rc -eq 130 ] && ok "SIGTERM: exit 130" || bad "SIGTERM: rc $rc $(tail -2 "$T/b1.err")"
-ls "$T"/b/runs/*/checkpoint.h5 >/dev/null 2>&1 && ok "interrupted runs left checkpoints" || bad "no checkpoint after SIGTERM"
+n_ckpt=$(ls "$T"/b/runs/*/checkpoint.h5 2>/dev/null | wc -l)
+[ "$n_ckpt" -eq 2 ] && ok "both interrupted runs left checkpoints" || bad "$n_ckpt checkpoints after SIGTERM (2 runs were going)"
 "$WETDEM" bench accuracy "$T/acc.toml" -o "$T/b" >"$T/b2.out" 2>"$T/b2.err"
 rc=$?
 [ $rc -eq 0 ] && ok "resumed campaign finished" || bad "resume: rc $rc $(tail -3 "$T/b2.err")"

@@ -10,7 +10,9 @@ fi
 WETDEM=$(realpath "$1")
 SRC=$(realpath "$2")
 TMP=$(mktemp -d "${TMPDIR:-/tmp}/wetdem_cli.XXXXXX")
-trap 'rm -rf "$TMP"' EXIT
+int_pid=""
+trap '[[ -n $int_pid ]] && kill -KILL "$int_pid" 2>/dev/null; rm -rf "$TMP"' EXIT
+source "$(dirname "$0")/proc_common.sh"  # wait_for, catches, wait_exit
 cd "$TMP"
 
 pass=0
@@ -268,9 +270,19 @@ else
 fi
 
 # ---- interrupted: no run.h5 and no temporary left -------------------------------------------
+# SIGTERM once the run is inside its run (its SIGTERM handler is in place), not after a guessed
+# delay; it has 1000 s of work, so it is still running.
 rc=0
-timeout --preserve-status -k 20 1 "$WETDEM" run two.toml --out run_int --quiet \
-  --set simulation.duration=1000 >/dev/null 2>"$TMP/err" || rc=$?
+"$WETDEM" run two.toml --out run_int --quiet --set simulation.duration=1000 >/dev/null 2>"$TMP/err" &
+int_pid=$!
+in_run() { runs_program "$int_pid" "$WETDEM" && catches "$int_pid" 15; }
+if wait_for 120 in_run; then
+  kill -TERM "$int_pid"
+else
+  echo "the run did not install its SIGTERM handler in 120 s" >>"$TMP/err"
+fi
+wait_exit "$int_pid" 120 || rc=$?
+int_pid=""
 if [[ $rc == 130 && ! -e run_int/run.h5 && ! -e run_int/run.h5.tmp ]] &&
   grep -q "interrupted" "$TMP/err"; then
   ok "SIGTERM stops the run and removes the temporary file (exit 130)"

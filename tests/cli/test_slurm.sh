@@ -5,9 +5,11 @@
 # without root or packages the test is skipped (exit 77) saying why.
 #  - `study submit --dry-run` writes the script and the task list, submits nothing, changes no state;
 #  - the CI study (configs/studies/ci.toml) submitted as a job array of 4 tasks, 2 at once: the
-#    waiting tasks show as queued; once two runs have written checkpoints during shear, one array
-#    task is cancelled with scancel (SIGTERM: the run checkpoints and stops) and the other's
-#    processes killed outright with SIGKILL, as a node failure would;
+#    waiting tasks show as queued; each of the two running runs is stopped (SIGSTOP) as soon as it
+#    has written a checkpoint during shear, so that neither can finish first whatever the load on
+#    the machine (tests/cli/proc_common.sh); then one array task is cancelled with scancel
+#    (SIGTERM: the run checkpoints and stops) and the other's processes killed outright with
+#    SIGKILL, as a node failure would;
 #  - submitting again while the other two run submits only the two interrupted runs; they resume
 #    from their checkpoints; a third submission finds nothing to submit;
 #  - every run finished exactly once (one "done" attempt, one run.h5), and the results and the
@@ -17,6 +19,7 @@
 set -u
 WETDEM=$(readlink -f "$1")
 SRC=$2
+source "$(dirname "$0")/proc_common.sh"
 STUDY=$SRC/configs/studies/ci.toml
 T=$(mktemp -d /tmp/wetdem_slurm.XXXXXX)
 chmod 0755 "$T"  # munged runs as the munge user and must reach its socket below
@@ -45,10 +48,11 @@ cluster_pids() {
     if grep -qxF "SLURM_CONF=$SLURM_CONF" <<<"$env" || grep -qF "$T/" <<<"$cmd"; then echo "$p"; fi
   done
 }
-stop_pid() {  # TERM, up to 10 s, then KILL
+stop_pid() {  # TERM (and CONT, for a run the test stopped), up to 10 s, then KILL
   local p=$1
   kill -0 "$p" 2>/dev/null || return 0
   kill -TERM "$p" 2>/dev/null
+  kill -CONT "$p" 2>/dev/null
   for _ in $(seq 50); do kill -0 "$p" 2>/dev/null || return 0; sleep 0.2; done
   kill -KILL "$p" 2>/dev/null
 }
@@ -56,11 +60,11 @@ cleanup() {
   set +e
   trap - EXIT INT TERM
   if [ ${#DAEMON_PIDS[@]} -gt 0 ]; then
-    # The jobs first, so that no slurmstepd outlives slurmd (KillWait is 5 s).
+    # The jobs first, so that no slurmstepd outlives slurmd (KillWait is 20 s).
     local jobs
     jobs=$(timeout 10 squeue -h -o %A 2>/dev/null | sort -u)
     [ -n "$jobs" ] && timeout 10 scancel $jobs 2>/dev/null
-    for _ in $(seq 100); do [ -z "$(timeout 10 squeue -h 2>/dev/null)" ] && break; sleep 0.2; done
+    for _ in $(seq 200); do [ -z "$(timeout 10 squeue -h 2>/dev/null)" ] && break; sleep 0.2; done
     local i
     for ((i = ${#DAEMON_PIDS[@]} - 1; i >= 0; i--)); do stop_pid "${DAEMON_PIDS[$i]}"; done
   fi
@@ -140,35 +144,29 @@ MpiDefault=none
 ReturnToService=2
 SlurmctldTimeout=30
 SlurmdTimeout=30
-KillWait=5
+KillWait=20
 MinJobAge=300
 NodeName=$NODE NodeAddr=127.0.0.1 $hw State=UNKNOWN
 PartitionName=debug Nodes=$NODE Default=YES MaxTime=INFINITE State=UP OverSubscribe=NO
 EOF
-wait_for() {  # wait_for SECONDS CMD...
-  local t=$1
-  shift
-  for ((i = 0; i < t * 10; i++)); do "$@" >/dev/null 2>&1 && return 0; sleep 0.1; done
-  return 1
-}
 pid_of() {  # the pid a daemon wrote to its pid file, once it is there
-  wait_for 10 test -s "$1" && cat "$1"
+  wait_for 30 test -s "$1" && cat "$1"
 }
 t_cluster=$SECONDS
 runuser -u munge -- /usr/sbin/munged --socket="$MUNGE_SOCK" --key-file="$D/munge/munge.key" \
   --pid-file="$D/munge/munged.pid" --log-file="$D/munge/munged.log" --seed-file="$D/munge/munged.seed" ||
   skip "munged does not start: $(tail -2 "$D/munge/munged.log" 2>/dev/null)"
 DAEMON_PIDS+=("$(pid_of "$D/munge/munged.pid")")
-wait_for 10 bash -c "munge -S '$MUNGE_SOCK' -n | unmunge -S '$MUNGE_SOCK'" || skip "munge does not answer"
+wait_for 30 bash -c "munge -S '$MUNGE_SOCK' -n | unmunge -S '$MUNGE_SOCK'" || skip "munge does not answer"
 slurmctld -f "$SLURM_CONF" || skip "slurmctld does not start: $(tail -3 "$D/log/slurmctld.log")"
 DAEMON_PIDS+=("$(pid_of "$D/run/slurmctld.pid")")
-wait_for 30 scontrol ping || skip "slurmctld does not answer: $(tail -3 "$D/log/slurmctld.log")"
+wait_for 60 scontrol ping || skip "slurmctld does not answer: $(tail -3 "$D/log/slurmctld.log")"
 slurmd -f "$SLURM_CONF" || skip "slurmd does not start: $(tail -3 "$D/log/slurmd.log")"
 DAEMON_PIDS+=("$(pid_of "$D/run/slurmd.pid")")
 node_up() { sinfo -h -N -o '%t' | grep -qE '^(idle|mix|alloc)'; }
-if ! wait_for 30 node_up; then
+if ! wait_for 60 node_up; then
   scontrol update nodename="$NODE" state=resume >/dev/null 2>&1
-  wait_for 15 node_up || skip "the node does not come up: $(sinfo -h -N 2>&1)"
+  wait_for 30 node_up || skip "the node does not come up: $(sinfo -h -N 2>&1)"
 fi
 say "cluster up in $((SECONDS - t_cluster)) s: node $NODE, $cpus CPUs, slurmctld port $ctld_port (pids ${DAEMON_PIDS[*]})"
 
@@ -224,31 +222,58 @@ id0=$(awk '$1 == 0 { print $2 }' "$tasks1")
 id1=$(awk '$1 == 1 { print $2 }' "$tasks1")
 id3=$(awk '$1 == 3 { print $2 }' "$tasks1")
 # Tasks 2 and 3 wait behind the throttle (2 at once, and 2 CPUs).
-for _ in $(seq 100); do [ "$(status_of "$SL" "$id3")" = queued ] && break; sleep 0.2; done
+queued3() { [ "$(status_of "$SL" "$id3")" = queued ]; }
+wait_for 120 queued3
 "$WETDEM" study status "$SL" | grep "^$id3" | grep -q "queued .*Slurm ${job}_3 PENDING" &&
   ok "status: a waiting array task's run shows as queued (squeue)" || bad "status while queued: $("$WETDEM" study status "$SL")"
-# Both running runs past a checkpoint during shear.
-for _ in $(seq 1800); do
-  grep -q "^checkpoint phase=shear" "$SL/runs/$id0/worker.status" 2>/dev/null &&
-    grep -q "^checkpoint phase=shear" "$SL/runs/$id1/worker.status" 2>/dev/null && break
-  sleep 0.2
-done
-grep -q "^checkpoint phase=shear" "$SL/runs/$id1/worker.status" 2>/dev/null || bad "no shear checkpoint of $id0/$id1 in 360 s"
+# Each running run stopped (SIGSTOP) as soon as it has a checkpoint during shear: whichever gets
+# there first waits for the other, and neither can finish in the meantime.
+worker_status() { mapfile -t WS 2>/dev/null <"$SL/runs/$1/worker.status"; }  # its lines in WS
+task_runs() {  # "PID RUN_ID" of the running attempts of tasks 0 and 1
+  local r l
+  for r in "$id0" "$id1"; do
+    worker_status "$r" || continue
+    for l in "${WS[@]}"; do
+      [[ $l == "attempt "*" outcome=running "* && $l =~ \ pid=([0-9]+)\  ]] && echo "${BASH_REMATCH[1]} $r"
+    done
+  done
+}
+shear_checkpointed() {  # run $1 (pid $2) wrote a checkpoint during shear; 2: it ended without
+  local l sheared=0 running=0
+  worker_status "$1" || return 1
+  for l in "${WS[@]}"; do
+    [[ $l == "checkpoint phase=shear "* ]] && sheared=1
+    [[ $l == "attempt "*" outcome=running "* ]] && running=1
+  done
+  [ $running = 1 ] && kill -0 "$2" 2>/dev/null || return 2
+  [ $sheared = 1 ]
+}
+stop_at 600 2 task_runs shear_checkpointed
+case $? in
+  0) say "runs $id0 and $id1 stopped (SIGSTOP) at checkpoints during shear (pids ${STOPPED[$id0]} ${STOPPED[$id1]})" ;;
+  2) bad "precondition missed: run $MISSED ended before it could be stopped at a shear checkpoint: $(cat "$SL/runs/$MISSED/worker.status")" ;;
+  *) bad "no shear checkpoint of both $id0 and $id1 in 600 s: $(cat "$SL/runs/$id0/worker.status" "$SL/runs/$id1/worker.status")" ;;
+esac
+run0=${STOPPED[$id0]:-}
+run1=${STOPPED[$id1]:-}
 "$WETDEM" study status "$SL" | grep "^$id0" | grep -q " running .*checkpoint: shear.*Slurm ${job}_0 RUNNING" &&
   ok "status: a running array task's run shows as running, with its checkpoint" ||
   bad "status while running: $("$WETDEM" study status "$SL")"
 # Task 1's worker and its run vanish without a word, as on a node that fails (scancel -s KILL
 # would send SIGTERM first, like scancel).
-run1=$(awk '/^attempt .*outcome=running/ { sub("pid=", "", $6); print $6 }' "$SL/runs/$id1/worker.status")
 worker1=$(awk '{ print $4 }' "/proc/$run1/stat" 2>/dev/null)
 if [ -n "$run1" ] && [ -n "$worker1" ] && tr '\0' ' ' <"/proc/$worker1/cmdline" 2>/dev/null | grep -q "study worker"; then
   kill -KILL "$worker1" "$run1"
 else
   bad "task 1: no worker and run to kill (run pid '$run1', its parent '$worker1')"
 fi
-scancel "${job}_0"  # SIGTERM: checkpoint and stop
+# SIGTERM: checkpoint and stop. scancel sends SIGCONT first, then SIGTERM; the run is continued
+# here too once its SIGTERM is pending, should that SIGCONT not come.
+scancel "${job}_0"
+[ -n "$run0" ] && { continue_when_pending "$run0" 15 60 || bad "run $id0 (pid $run0): no SIGTERM pending 60 s after scancel"; }
 say "cancelled ${job}_0 (SIGTERM) and killed ${job}_1's worker $worker1 and run $run1 (SIGKILL) during shear"
-for _ in $(seq 300); do grep -q "outcome=interrupted" "$SL/runs/$id0/worker.status" && break; sleep 0.1; done
+interrupted0() { grep -q "outcome=interrupted" "$SL/runs/$id0/worker.status"; }
+wait_for 120 interrupted0
 grep -q "outcome=interrupted .* exit=130 .*message=stopped by a signal" "$SL/runs/$id0/worker.status" &&
   ok "scancel: the worker passed SIGTERM on, the run stopped with exit 130 after its checkpoint" ||
   bad "scancel: $(cat "$SL/runs/$id0/worker.status")"
@@ -256,7 +281,7 @@ grep -q "signal 15: run $id0 stops" "$SL/slurm/${job}_0.out" && ok "scancel: the
   bad "${job}_0.out: $(cat "$SL/slurm/${job}_0.out")"
 [ -f "$SL/runs/$id0/checkpoint.h5" ] && [ -f "$SL/runs/$id1/checkpoint.h5" ] && [ ! -f "$SL/runs/$id0/run.h5" ] &&
   ok "both runs left checkpoints and no run file" || bad "after the kills: $(ls "$SL/runs/$id0" "$SL/runs/$id1")"
-wait_for 30 queue_empty "${job}_1" && grep -q "outcome=running" "$SL/runs/$id1/worker.status" &&
+wait_for 120 queue_empty "${job}_1" && grep -q "outcome=running" "$SL/runs/$id1/worker.status" &&
   ok "the killed task is gone from the queue, its worker.status still says running" ||
   bad "the killed task: $(squeue -h -j "${job}_1") $(cat "$SL/runs/$id1/worker.status")"
 

@@ -116,18 +116,24 @@ rc=$?
 "$WETDEM" study run "$STUDY" "${SETS[@]}" --dir "$T/k" --jobs 2 --checkpoint-every 1 --quiet >"$T/k.log" 2>&1 &
 mgr=$!
 pids+=($mgr)
-# Killed as soon as both runs have two checkpoints, the newest and the one before it (in
-# deposition: the dry run shears for a few seconds only and might be done before the cohesive
-# one has two shear checkpoints; test_study.sh resumes from both phases).
-both_rotated() {
-  for r in $RUN_IDS; do [ -f "$T/k/runs/$r/checkpoint.prev.h5" ] || return 1; done
+# Killed once both runs have two checkpoints, the newest and the one before it (in deposition:
+# the dry run shears for a few seconds only; test_study.sh resumes from both phases). Each run is
+# stopped (SIGSTOP) as soon as it has both files and is not between the two renames of a write
+# (tests/cli/proc_common.sh), so neither can finish or write a third while the other catches up.
+campaign_runs() { run_processes "$T/k" "$mgr"; }
+rotated() {  # run $1 has checkpoint.h5 and checkpoint.prev.h5; 2: it finished
+  [ -f "$T/k/runs/$1/run.h5" ] && return 2
+  [ -f "$T/k/runs/$1/checkpoint.prev.h5" ] && [ -f "$T/k/runs/$1/checkpoint.h5" ]
 }
-wait_for 300 both_rotated || bad "the runs did not write two checkpoints each"
+stop_at 300 2 campaign_runs rotated
+case $? in
+  0) ;;
+  2) bad "precondition missed: run $MISSED finished before it had two checkpoints" ;;
+  *) bad "the runs did not write two checkpoints each in 300 s" ;;
+esac
 kill -KILL $mgr
 wait $mgr 2>/dev/null
-[ "$(status_count "$T/k" done)" -eq 0 ] && [ -f "$T/k/runs/$A/checkpoint.h5" ] && [ -f "$T/k/runs/$B/checkpoint.h5" ] &&
-  ok "killed with both runs unfinished, each with two checkpoints" ||
-  bad "a run finished before the kill, or lost its checkpoint: $(ls "$T"/k/runs/*)"
+wait_for 60 no_runs_of "$T/k" || bad "runs outlived their manager: $(run_processes "$T/k")"
 size_a=$(stat -c %s "$T/k/runs/$A/checkpoint.h5")
 truncate -s $((size_a / 2)) "$T/k/runs/$A/checkpoint.h5"
 damage "$T/k/runs/$B/checkpoint.h5"

@@ -76,9 +76,23 @@ D=$MNT/a
 "$WETDEM" study run "$STUDY" "${SETS[@]}" --dir "$D" --jobs 2 --checkpoint-every 1 --quiet >"$T/a.log" 2>&1 &
 mgr=$!
 pids+=($mgr)
-in_shear() { [ "$("$WETDEM" study status "$D" 2>/dev/null | grep -c 'checkpoint: shear')" -eq 2 ]; }
-wait_for 300 in_shear || bad "the runs did not reach shear"
+# Each run stopped (SIGSTOP, tests/cli/proc_common.sh) as soon as the catalogue has its
+# checkpoint during shear, the disk filled, and the runs continued once their checkpoint interval
+# (1 s) has passed: the next thing each writes is a checkpoint, into a full disk.
+campaign_runs() { run_processes "$D" "$mgr"; }
+shear_checkpointed() {  # run $1 has a checkpoint during shear; 2: it finished
+  [ -f "$D/runs/$1/run.h5" ] && return 2
+  log_has "$D/runs/$1/log.txt" "wetdem: deposition" && [ "$(checkpoint_phase "$D" "$1")" = shear ]
+}
+stop_at 300 2 campaign_runs shear_checkpointed
+case $? in
+  0) ;;
+  2) bad "precondition missed: run $MISSED finished before it was stopped at a shear checkpoint" ;;
+  *) bad "the runs did not reach shear in 300 s" ;;
+esac
 fill 0
+sleep 1.2  # over --checkpoint-every 1 since the checkpoints: each run's next write is its next one
+for p in "${STOPPED[@]}"; do kill -CONT "$p"; done
 wait $mgr
 rc=$?
 cat "$T/a.log"
@@ -98,22 +112,40 @@ rm -rf "$D"
 # --- full while writing the run files ----------------------------------------------------------------
 D=$MNT/b
 # Stopped in shear by SIGTERM (checkpoints written), resumed without periodic checkpoints, and
-# the disk filled once both have resumed: the next writes are the run files.
+# the disk filled once both have resumed: the next writes are the run files. Each time, each run
+# is stopped (SIGSTOP) as soon as its log says it is shearing (or resumed), so that neither can
+# finish first; it is continued once the manager's SIGTERM is pending at it, or the disk full.
+campaign_runs() { run_processes "$D" "$mgr"; }
+log_says() {  # the log of run $1 has a line starting with $LOG_LINE; 2: it finished
+  [ -f "$D/runs/$1/run.h5" ] && return 2
+  log_has "$D/runs/$1/log.txt" "$LOG_LINE"
+}
 "$WETDEM" study run "$STUDY" "${SETS[@]}" --dir "$D" --jobs 2 --checkpoint-every 1000 --quiet >"$T/b.log" 2>&1 &
 mgr=$!
 pids+=($mgr)
-sheared() { [ "$(grep -l "^wetdem: deposition" "$D"/runs/*/log.txt 2>/dev/null | wc -l)" -eq 2 ]; }
-wait_for 300 sheared || bad "the runs did not reach shear"
-sleep 1
+LOG_LINE="wetdem: deposition"  # the end of deposition: the shear begins
+stop_at 300 2 campaign_runs log_says
+case $? in
+  0) ;;
+  2) bad "precondition missed: run $MISSED finished before it was stopped in shear" ;;
+  *) bad "the runs did not reach shear in 300 s" ;;
+esac
 kill -TERM $mgr
+for p in "${STOPPED[@]}"; do continue_when_pending "$p" 15 60 || bad "no SIGTERM passed on to run pid $p in 60 s"; done
 wait $mgr
 [ $? -eq 130 ] && ok "SIGTERM: both runs stopped with checkpoints" || bad "SIGTERM: $(cat "$T/b.log")"
 "$WETDEM" study run "$STUDY" "${SETS[@]}" --dir "$D" --jobs 2 --checkpoint-every 1000 --quiet >"$T/b2.log" 2>&1 &
 mgr=$!
 pids+=($mgr)
-resumed() { [ "$(grep -l "resuming from" "$D"/runs/*/log.txt 2>/dev/null | wc -l)" -eq 2 ]; }
-wait_for 120 resumed || bad "the runs did not resume"
+LOG_LINE="wetdem: resuming from"
+stop_at 120 2 campaign_runs log_says
+case $? in
+  0) ;;
+  2) bad "precondition missed: run $MISSED finished before it was stopped after resuming" ;;
+  *) bad "the runs did not resume in 120 s" ;;
+esac
 fill $((64 * 1024))  # room for the catalogue's few writes, not for a run file (about 145 kB)
+for p in "${STOPPED[@]}"; do kill -CONT "$p"; done
 wait $mgr
 rc=$?
 cat "$T/b2.log"

@@ -1,7 +1,8 @@
 #!/usr/bin/env bash
 # Storage faults, part 3 (issue 9): the catalogue survives SIGKILL at any point of a write.
 #  - a helper (tests/support/catalogue_writer.cpp) loops over catalogue writes as a manager does
-#    and is killed with SIGKILL at random moments, 40 times; after each kill the catalogue passes
+#    and is killed with SIGKILL at random moments of that loop (0 to 0.4 s after it reported its
+#    first committed change, whatever the load), 40 times; after each kill the catalogue passes
 #    PRAGMA integrity_check, every change is wholly there or not at all, and every change the
 #    helper reported committed is there (a deliberately broken copy must fail the same check);
 #  - the study manager is killed with SIGKILL at random moments (0.5 to 5.5 s after its start)
@@ -28,11 +29,17 @@ echo "seed $seed (WETDEM_TEST_SEED=$seed reproduces the kill times)"
 # --- the catalogue written and killed ------------------------------------------------------------
 db=$T/writer.sqlite
 verified=0
+writer_lines() { [ -f "$T/writer.log" ] && wc -l <"$T/writer.log" || echo 0; }
+writing() { [ "$(writer_lines)" -gt "$lines_before" ]; }
+in_loop=0
 for k in $(seq 1 40); do
+  lines_before=$(writer_lines)
   "$WRITER" write "$db" >>"$T/writer.log" 2>>"$T/writer.err" &
   w=$!
   pids+=($w)
-  sleep "0.$(printf '%03d' $((RANDOM % 400 + 10)))"
+  # In its loop (it has reported a committed change), then a random moment of it.
+  wait_for 60 writing && in_loop=$((in_loop + 1))
+  sleep "0.$(printf '%03d' $((RANDOM % 400)))"
   kill -KILL $w
   wait $w 2>/dev/null
   if out=$("$WRITER" verify "$db" "$T/writer.log"); then
@@ -43,6 +50,7 @@ for k in $(seq 1 40); do
 done
 [ $verified -eq 40 ] && ok "40 SIGKILLs of a catalogue writer: $(tail -1 <<<"$out" | sed 's/^catalogue_writer verify: //')" ||
   bad "$verified of 40 kills verified"
+[ $in_loop -eq 40 ] || bad "precondition missed: only $in_loop of the 40 writers reached their write loop in 60 s"
 [ ! -s "$T/writer.err" ] || bad "the writer printed errors: $(head -3 "$T/writer.err")"
 # The check must be able to fail: a results row removed (a set_results half there), and a run
 # whose status disagrees with its last attempt.
@@ -94,7 +102,7 @@ for k in $(seq 1 8); do
   wait $mgr 2>/dev/null
   kills=$((kills + 1))
   # Its workers die with it (PR_SET_PDEATHSIG); the next manager must not meet them.
-  wait_for 10 no_workers || bad "workers outlived their manager: $(pgrep -af "$D/runs")"
+  wait_for 60 no_workers || bad "workers outlived their manager: $(pgrep -af "$D/runs")"
   st=$(q "SELECT group_concat(status || ', ' || attempts || ' attempt(s), checkpoint ' ||
                   coalesce(checkpoint_phase || ' t = ' || round(checkpoint_time, 4), 'none'), '; ') FROM runs")
   echo "kill $k after $delay s: $st"

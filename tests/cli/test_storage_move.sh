@@ -28,14 +28,26 @@ D1=$T/first/study
   --quiet >"$T/first.log" 2>&1 &
 mgr=$!
 pids+=($mgr)
-one_done_one_sheared() {
-  local st
-  st=$("$WETDEM" study status "$D1" 2>/dev/null)
-  [ "$(awk '$6 == "done"' <<<"$st" | wc -l)" -eq 1 ] && grep -q "checkpoint: shear" <<<"$st"
+# One run at a time: the second is stopped (SIGSTOP, tests/cli/proc_common.sh) as soon as the
+# first is done and the catalogue has the second's checkpoint during shear, so that it cannot
+# finish before the kill.
+campaign_runs() { run_processes "$D1" "$mgr"; }
+done_and_sheared() {  # another run is done and run $1 has a checkpoint during shear; 2: both done
+  local n_done
+  log_has "$D1/runs/$1/log.txt" "wetdem: deposition" || return 1  # not yet shearing
+  n_done=$(sqlite3 -cmd '.timeout 10000' "$D1/catalogue.sqlite" "SELECT count(*) FROM runs WHERE status = 'done'")
+  [ "$n_done" = 2 ] && return 2
+  [ "$n_done" = 1 ] && [ ! -f "$D1/runs/$1/run.h5" ] && [ "$(checkpoint_phase "$D1" "$1")" = shear ]
 }
-wait_for 300 one_done_one_sheared || bad "the first campaign did not get one run done and one in shear"
+stop_at 300 1 campaign_runs done_and_sheared
+case $? in
+  0) ;;
+  2) bad "precondition missed: both runs finished before the second was stopped at a shear checkpoint" ;;
+  *) bad "the first campaign did not get one run done and one in shear in 300 s" ;;
+esac
 kill -KILL $mgr
 wait $mgr 2>/dev/null
+wait_for 60 no_runs_of "$D1" || bad "runs outlived their manager: $(run_processes "$D1")"
 DONE=$("$WETDEM" study status "$D1" | awk '$6 == "done" { print $1 }')
 LEFT=$("$WETDEM" study status "$D1" | awk '$6 == "interrupted" { print $1 }')
 old_host=$(sqlite3 "$D1/catalogue.sqlite" "SELECT host FROM attempts WHERE run_id = '$LEFT' AND ended IS NULL")

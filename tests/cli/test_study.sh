@@ -1,10 +1,13 @@
 #!/usr/bin/env bash
 # wetdem study, end to end on configs/studies/ci.toml (a few short runs on the CI cell):
 #  - `study plan` lists the runs and creates nothing;
-#  - a single run stopped by SIGTERM writes a checkpoint, and --resume finishes it bit-identically;
-#  - a campaign killed with SIGKILL at a moment when some runs are done and others have
-#    checkpoints, then resumed by two managers at once, ends with results identical to an
+#  - a single run stopped by SIGTERM during deposition writes a checkpoint, and --resume finishes
+#    it bit-identically; SIGTERM to a manager stops its runs after their checkpoints;
+#  - a campaign killed with SIGKILL at a moment when a run is done and another has a checkpoint
+#    during shear, then resumed by two managers at once, ends with results identical to an
 #    uninterrupted campaign; no finished run is run again and no run is run by both managers;
+# Each moment is reached by construction: the run is stopped (SIGSTOP) as soon as the state is
+# there, then signalled or killed (tests/cli/proc_common.sh).
 #  - bad study input is one line and exit 2.
 # Usage: test_study.sh WETDEM SOURCE_DIR
 set -u
@@ -13,6 +16,7 @@ SRC=$2
 STUDY=$SRC/configs/studies/ci.toml
 T=$(mktemp -d)
 trap 'pkill -KILL -P $$ 2>/dev/null; rm -rf "$T"' EXIT
+source "$(dirname "$0")/proc_common.sh"
 fails=0
 ok() { echo "ok: $*"; }
 bad() { echo "FAIL: $*"; fails=$((fails + 1)); }
@@ -65,15 +69,22 @@ id=$(head -2 "$T/ref.csv" | tail -1 | cut -d, -f2)
 scene="$T/ref/runs/$id/scene.toml"
 "$WETDEM" run "$scene" --out "$T/single" --checkpoint-every 1 --quiet --status-lines >"$T/single.out" 2>"$T/single.err" &
 pid=$!
-# Stopped during deposition (the campaign below is killed during shear: both phases resume).
-for _ in $(seq 1 600); do grep -q "checkpoint phase=deposition" "$T/single.out" 2>/dev/null && break; sleep 0.1; done
+# Stopped during deposition (the campaign below is killed during shear: both phases resume): the
+# run is stopped at its first checkpoint, in deposition, signalled, and continued.
+single() { echo "$pid single"; }
+in_deposition() {
+  log_has "$T/single.out" "phase=shear" || has_exited "$pid" && return 2
+  log_has "$T/single.out" "checkpoint phase=deposition"
+}
+stop_at 600 1 single in_deposition || bad "precondition missed: the run was not stopped at a checkpoint in deposition: $(tail -3 "$T/single.out")"
 kill -TERM $pid
-wait $pid
+kill -CONT $pid
+wait_exit $pid 120
 rc=$?
 [ $rc -eq 130 ] && [ -f "$T/single/checkpoint.h5" ] && [ ! -f "$T/single/run.h5" ] &&
   ok "SIGTERM: exit 130, checkpoint written, no run file" || bad "SIGTERM: rc $rc, $(ls "$T/single")"
 "$WETDEM" run "$scene" --out "$T/single" --resume >"$T/resume.out" 2>"$T/resume.err" || bad "resume failed: $(cat "$T/resume.err")"
-grep -q "resuming from" "$T/resume.err" && ok "resumed from the checkpoint" || bad "did not resume: $(cat "$T/resume.err")"
+grep -q "resuming from .*: deposition at" "$T/resume.err" && ok "resumed from the checkpoint (deposition)" || bad "did not resume from deposition: $(cat "$T/resume.err")"
 [ ! -f "$T/single/checkpoint.h5" ] && ok "checkpoint removed once the run file is written" || bad "checkpoint left behind"
 if cmp -s <(fingerprint "$T/single/run.h5") <(fingerprint "$T/ref/runs/$id/run.h5"); then
   ok "interrupted + resumed run is bit-identical to the uninterrupted one"
@@ -84,9 +95,17 @@ fi
 # --- SIGTERM to the manager: its runs stop after writing checkpoints ---------------------------
 "$WETDEM" study run "$STUDY" --dir "$T/term" --jobs 2 --checkpoint-every 1 --quiet >"$T/term.log" 2>&1 &
 mgr=$!
-for _ in $(seq 1 600); do "$WETDEM" study status "$T/term" 2>/dev/null | grep -q "checkpoint: " && break; sleep 0.1; done
+# Both runs stopped at their first checkpoints, the manager signalled, each run continued once
+# the SIGTERM it passes on is pending there.
+term_runs() { run_processes "$T/term" "$mgr"; }
+checkpointed() {  # run $1 has a checkpoint; 2: it finished
+  [ -f "$T/term/runs/$1/run.h5" ] && return 2
+  [ -f "$T/term/runs/$1/checkpoint.h5" ]
+}
+stop_at 600 2 term_runs checkpointed || bad "precondition missed: 2 runs were not stopped at checkpoints (${MISSED:+run $MISSED finished})"
 kill -TERM $mgr
-wait $mgr
+for p in "${STOPPED[@]}"; do continue_when_pending "$p" 15 60 || bad "the manager did not pass SIGTERM on to run pid $p in 60 s"; done
+wait_exit $mgr 300
 rc=$?
 n_int=$("$WETDEM" study status "$T/term" | awk '$6 == "interrupted"' | wc -l)
 n_ckpt=$(ls "$T"/term/runs/*/checkpoint.h5 2>/dev/null | wc -l)
@@ -97,16 +116,22 @@ n_ckpt=$(ls "$T"/term/runs/*/checkpoint.h5 2>/dev/null | wc -l)
 # --- the campaign killed with SIGKILL, resumed by two managers ----------------------------------
 "$WETDEM" study run "$STUDY" --dir "$T/kill" --jobs 2 --checkpoint-every 1 --quiet >"$T/kill.log" 2>&1 &
 mgr=$!
-# Wait until at least one run is done and another has written a checkpoint during shear.
-for _ in $(seq 1 1800); do
-  st=$("$WETDEM" study status "$T/kill" 2>/dev/null)
-  echo "$st" | awk '$6 == "done"' | grep -q . && echo "$st" | grep -q "checkpoint: shear" && break
-  sleep 0.1
-done
+# Killed once a run is done and another has written a checkpoint during shear: the first run with
+# a shear checkpoint is stopped (the other slot runs on to a done run), then the manager killed.
+kill_runs() { run_processes "$T/kill" "$mgr"; }
+kq() { sqlite3 -cmd '.timeout 10000' "$T/kill/catalogue.sqlite" "$1" 2>/dev/null; }
+shear_checkpointed() {  # run $1 has a checkpoint during shear; 2: it finished
+  [ -f "$T/kill/runs/$1/run.h5" ] && return 2
+  log_has "$T/kill/runs/$1/log.txt" "wetdem: deposition" && [ "$(kq "SELECT checkpoint_phase FROM runs WHERE id = '$1'")" = shear ]
+}
+one_done() { [ "$(kq "SELECT count(*) FROM runs WHERE status = 'done'")" -ge 1 ]; }
+stop_at 900 1 kill_runs shear_checkpointed || bad "precondition missed: no run stopped at a shear checkpoint (${MISSED:+run $MISSED finished})"
+wait_for 900 one_done || bad "no run done in 900 s: $("$WETDEM" study status "$T/kill")"
+kill -0 "${STOPPED[@]}" 2>/dev/null && is_stopped "${STOPPED[@]}" || bad "precondition missed: the stopped run is gone"
 kill -KILL $mgr
 wait $mgr 2>/dev/null
-sleep 0.5
-pgrep -f "$T/kill/runs" >/dev/null && bad "workers survived their manager" || ok "SIGKILL of the manager took its workers with it"
+workers_gone() { ! pgrep -f "$T/kill/runs" >/dev/null; }
+wait_for 60 workers_gone && ok "SIGKILL of the manager took its workers with it" || bad "workers survived their manager"
 done_before=$("$WETDEM" study status "$T/kill" | awk '$6 == "done" { print $1 }' | sort)
 n_done_before=$(echo "$done_before" | grep -c .)
 echo "killed with $n_done_before run(s) done: $(echo $done_before)"
