@@ -146,6 +146,10 @@ std::uint64_t spread(std::uint64_t v) {
 void System::sort_particles(std::vector<std::uint32_t>& order) const {
   // Cells of the interaction range, numbered along a Morton curve; ties keep the current order.
   const std::size_t n = p_.size();
+  if (n == 0) {
+    order.clear();
+    return;
+  }
   const double r_max = *std::max_element(p_.r.begin(), p_.r.end());
   const double width = 2.0 * r_max + reach_;
   // Non-finite or far-flung positions (a diverging run, before its guard stops it) get a key
@@ -639,8 +643,12 @@ void System::forces(const LoopArrays& a, ContactBatch& batch, std::vector<Contac
       }
     }
     drain(nb);
-    F[sums.row] += sums.fi;
-    T[sums.row] += sums.ti;
+    // The last row's sums. An empty range (no particles, or a thread's domain without any when
+    // there are more threads than particles) has no row to add them to.
+    if (begin < end) {
+      F[sums.row] += sums.fi;
+      T[sums.row] += sums.ti;
+    }
   };
 
   // Walls: the same laws with R* = R_i, m* = m_i, lever 2R for rolling, R_eff = 2R, for the

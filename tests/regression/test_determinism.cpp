@@ -174,3 +174,41 @@ TEST(Determinism, ResortingKeepsTrajectoriesAndHistory) {
   }
   EXPECT_GT(moved, 0) << "the sort must actually reorder particles";
 }
+
+// More threads than particles: the domains of the threads past the last particle own none (they
+// used to write their force sums to row 0 of an empty array, a SIGSEGV of `wetdem run
+// configs/example_drop.toml --threads 28`). The run is the one-thread run, bit for bit.
+TEST(Determinism, MoreThreadsThanParticles) {
+  Scene scene = wet_box();
+  scene.particles.resize(2);  // one above the other, a bridge between them
+  ASSERT_EQ(scene.particles.size(), 2u);
+  System one(scene, 1);
+  one.run(500);
+  for (int threads : {3, 8}) {
+    SCOPED_TRACE("threads = " + std::to_string(threads));
+    System many(scene, threads);
+    many.run(500);
+    EXPECT_EQ(one.bridges(), many.bridges());
+    const auto s1 = state(one), sn = state(many);
+    ASSERT_EQ(s1.size(), sn.size());
+    EXPECT_EQ(0, std::memcmp(s1.data(), sn.data(), s1.size() * sizeof(double)));
+  }
+}
+
+// A system without particles (the scene reader refuses such a scene; one made in code) steps,
+// sorted or not, on one thread or several: only the clock and the walls move.
+TEST(Determinism, NoParticles) {
+  Scene scene = wet_box(1);
+  scene.particles.clear();
+  for (const bool sort : {false, true})
+    for (int threads : {1, 2}) {
+      SCOPED_TRACE("sort = " + std::to_string(sort) + ", threads = " + std::to_string(threads));
+      scene.sort = sort;
+      System sys(scene, threads);
+      sys.run(10);
+      EXPECT_EQ(sys.step_count(), 10);
+      EXPECT_EQ(sys.particles().size(), 0u);
+      EXPECT_DOUBLE_EQ(sys.walls()[0].point.x, 10 * scene.dt * 0.01);
+      EXPECT_EQ(sys.kinetic_energy(), 0.0);
+    }
+}
