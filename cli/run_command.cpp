@@ -417,27 +417,12 @@ int run_command(const RunOptions& o) {
     long field_every = 1;
     double field_d = 0;
     if (scene.fields) {
-      double& d = field_d;
-      if (scene.cell) {
-        d = 0.5 * (scene.cell->diameter_min + scene.cell->diameter_max);
-      } else {
-        for (const auto& ps : scene.particles) d += 2.0 * ps.radius;
-        d /= static_cast<double>(std::max<std::size_t>(1, scene.particles.size()));
-      }
-      const Vec3 lo = scene.domain_min, hi = scene.domain_max;
-      const double cell = scene.fields->cell_dp * d;
-      FieldGrid g;
-      g.lx = hi.x - lo.x;
-      // (1 + 1e-9): a domain of exactly n cells must not lose one to rounding.
-      g.ny = std::max(1, static_cast<int>((hi.y - lo.y) / cell * (1 + 1e-9)));
-      g.nz = std::max(1, static_cast<int>((hi.z - lo.z) / cell * (1 + 1e-9)));
-      g.y0 = lo.y;
-      g.z0 = lo.z;
-      g.dy = (hi.y - lo.y) / g.ny;
-      g.dz = (hi.z - lo.z) / g.nz;
+      const SceneFieldGrid sg = scene_field_grid(scene);
+      field_d = sg.d_mean;
+      const FieldGrid& g = sg.grid;
       for (const auto& w : scene.fields->windows)
         windows.push_back({w[0], w[1], FieldAccumulator(g), StressAccumulator(g)});
-      field_every = std::max(1L, std::lround(scene.fields->every / scene.dt));
+      field_every = std::max(1L, std::lround(std::min(scene.fields->every / scene.dt, 9e15)));
     }
     Snapshots snapshots;
     if (scene.snapshots)

@@ -128,10 +128,14 @@ struct Scene {
 };
 
 // What a scene may generate, checked while it is read. The default refuses only cells too large
-// to build (particle indices are int, memory); the fuzz targets (tests/fuzz/) pass a small
-// limit so that every input they try is quick.
+// to build (particle indices are int, memory) and observer grids too large to hold; the fuzz
+// targets (tests/fuzz/) pass small limits so that every input they try is quick.
 struct SceneLimits {
   double max_particles = 1e8;
+  // Cells of an observer's grid: [output.fields] (all windows together; about 230 bytes a cell),
+  // [output.series] (strips x bins of the surface profile) and the stop_when_stationary monitor's
+  // (y, z) grid of one mean diameter.
+  double max_grid_cells = 1e6;
 };
 
 // Reads, applies overrides ("table.key=value", "material.NAME.key=value"), validates and resolves

@@ -19,6 +19,7 @@
 #include <vector>
 
 #include "engine/cell.hpp"
+#include "engine/observers/fields.hpp"
 #include "engine/restitution.hpp"
 #include "engine/scene.hpp"
 #include "engine/toml_input.hpp"
@@ -85,10 +86,10 @@ void check_cell_size(const Reader& r, const CellSpec& c, const SceneLimits& limi
   const double d_mean = 0.5 * (c.diameter_min + c.diameter_max);
   const double a = c.diameter_min / d_mean, b = c.diameter_max / d_mean;  // in d_p
   for (std::size_t k = 0; k < 3; ++k)
-    if (!std::isfinite(c.size_dp[k] * d_mean))
+    if (!std::isfinite(c.size_dp[k] * d_mean) || !(c.size_dp[k] * d_mean > 0))
       r.fail(at(k), fmt::format("size_dp[{}]", k),
-             fmt::format("expected a box of finite size, got {:g} d_p of {:g} m", c.size_dp[k],
-                         d_mean));
+             fmt::format("expected a box of finite, nonzero size, got {:g} d_p of {:g} m",
+                         c.size_dp[k], d_mean));
   const double layer = c.rough_walls ? b : 0.0;  // the glued layer on each side wall
   const double min_width = 2 * layer + 2 * b;
   if (c.size_dp[1] < min_width)
@@ -277,10 +278,17 @@ Scene build(const toml::table& root, const std::string& file, const SceneLimits&
     s.domain_min = dom.vec3("min");
     s.domain_max = dom.vec3("max");
     for (int k = 0; k < 3; ++k)
-      if (s.periodic[static_cast<std::size_t>(k)] && !(s.domain_min[k] < s.domain_max[k]))
+      if (!s.periodic[static_cast<std::size_t>(k)]) {
+        continue;
+      } else if (!(s.domain_min[k] < s.domain_max[k])) {
         dom.fail(*dom.node("max"), "max",
                  fmt::format("expected max > min on the periodic axis {}, got max = {} <= min = {}",
                              "xyz"[k], s.domain_max[k], s.domain_min[k]));
+      } else if (!std::isfinite(s.domain_max[k] - s.domain_min[k])) {
+        dom.fail(*dom.node("max"), "max",
+                 fmt::format("expected a finite periodic length max - min along {}, got {} - ({})",
+                             "xyz"[k], s.domain_max[k], s.domain_min[k]));
+      }
   } else if (any_periodic) {
     sim.fail(*sim.node("periodic"), "periodic",
              "a periodic axis needs a [domain] table with min and max");
@@ -452,8 +460,11 @@ Scene build(const toml::table& root, const std::string& file, const SceneLimits&
              fmt::format("expected a fill height <= the box height size_dp[2] = {:g}, got {:g}",
                          c.size_dp[2], c.fill_height_dp));
     c.packing_efficiency = r.number("packing_efficiency", c.packing_efficiency, Range{0, 0.74, false, true});
-    c.diameter_min = r.number("diameter_min", c.diameter_min, kPositive);
-    c.diameter_max = r.number("diameter_max", c.diameter_max, kPositive);
+    // Far outside any grain size, but within it a grain's volume d^3 is a normal double: below,
+    // it rounds to 0 and the bed (filled to a volume) would never fill; above, it overflows.
+    constexpr Range kDiameter{1e-100, 1e100, true, true};
+    c.diameter_min = r.number("diameter_min", c.diameter_min, kDiameter);
+    c.diameter_max = r.number("diameter_max", c.diameter_max, kDiameter);
     if (c.diameter_max < c.diameter_min)
       r.fail(*r.node(r.node("diameter_max") ? "diameter_max" : "diameter_min"), "diameter_max",
              fmt::format("expected diameter_max >= diameter_min = {:g}, got {:g}", c.diameter_min,
@@ -495,6 +506,12 @@ Scene build(const toml::table& root, const std::string& file, const SceneLimits&
     for (const auto& p : s.particles) particle_at.emplace(p.id, cell_t);
   }
 
+  // Nothing to simulate is a mistake (a [[particle]] table misspelt as [particle], say).
+  if (s.particles.empty())
+    throw InputError(fmt::format("{}: particle: expected at least one [[particle]] (or a [cell], "
+                                 "which generates them), got none",
+                                 location(root.source(), file)));
+
   // [output], [[output.trace]]
   if (const toml::table* out_t = table_of(top, "output")) {
     const Reader out = sub(*out_t, "output", false);
@@ -507,6 +524,13 @@ Scene build(const toml::table& root, const std::string& file, const SceneLimits&
       ss.every = r.number("every", kPositive);
       ss.bin_width_dp = r.number("bin_width_dp", ss.bin_width_dp, kPositive);
       ss.strips = static_cast<int>(r.maybe_integer("strips", Range{4, 100000, true, true}).value_or(50));
+      // The surface profile's grid: strips x bins of bin_width_dp along x (engine/observers/surface.cpp).
+      const double bins = std::max(1.0, std::round(s.cell->size_dp[0] / ss.bin_width_dp));
+      if (!(bins * ss.strips <= limits.max_grid_cells))
+        r.fail(r.node("bin_width_dp") ? *r.node("bin_width_dp") : r.table(), "bin_width_dp",
+               fmt::format("expected a surface profile of at most {:g} bins (strips x bins along "
+                           "x), got {} x {:.3g} = {:.3g}; use a larger bin_width_dp or fewer strips",
+                           limits.max_grid_cells, ss.strips, bins, bins * ss.strips));
       s.series = ss;
     }
     if (const toml::table* snap_t = table_of(out, "snapshots")) {
@@ -559,6 +583,25 @@ Scene build(const toml::table& root, const std::string& file, const SceneLimits&
         r.missing("window", " (or 'windows')");
       }
       s.fields = fs;
+      // The grid (engine/observers/fields.hpp) spans the domain in y and z.
+      if (!cell_t) {
+        const Reader dom = sub(*root["domain"].as_table(), "domain", false);
+        for (int k : {1, 2})
+          if (!(s.domain_max[k] > s.domain_min[k]) || !std::isfinite(s.domain_max[k] - s.domain_min[k]))
+            dom.fail(*dom.node("max"), "max",
+                     fmt::format("expected max > min, a finite extent, along {} for [output.fields] "
+                                 "(its grid spans the domain in y and z), got max = {}, min = {}",
+                                 "xyz"[k], s.domain_max[k], s.domain_min[k]));
+      }
+      const SceneFieldGrid grid = scene_field_grid(s);
+      const double cells = grid.cells * static_cast<double>(fs.windows.size());
+      if (!(cells <= limits.max_grid_cells))
+        r.fail(r.node("cell_dp") ? *r.node("cell_dp") : r.table(), "cell_dp",
+               fmt::format("expected at most {:g} grid cells over all windows, got {} window{} of "
+                           "{:.3g} cells (of side cell_dp x d_p = {:.3g} m); use a larger cell_dp "
+                           "or fewer windows",
+                           limits.max_grid_cells, fs.windows.size(),
+                           fs.windows.size() == 1 ? "" : "s", grid.cells, fs.cell_dp * grid.d_mean));
     }
     for (const toml::table* t : tables_of(out, "trace")) {
       const Reader r = sub(*t, "output.trace", true);
@@ -630,6 +673,17 @@ Scene build(const toml::table& root, const std::string& file, const SceneLimits&
   if (s.stop_when_stationary && (!s.cell || !s.series))
     sim.fail(*sim.node("stop_when_stationary"), "stop_when_stationary",
              "needs a [cell] and [output.series] (it watches A/A0 and the band's volume fraction)");
+  if (s.stop_when_stationary) {
+    // Its band fraction is measured on a (y, z) grid of one mean diameter
+    // (engine/observers/stationarity.cpp).
+    const double cells = std::max(1.0, std::floor(s.cell->size_dp[1])) *
+                         std::max(1.0, std::floor(s.cell->size_dp[2]));
+    if (!(cells <= limits.max_grid_cells))
+      sim.fail(*sim.node("stop_when_stationary"), "stop_when_stationary",
+               fmt::format("watches a (y, z) grid of one mean diameter: expected at most {:g} "
+                           "cells, got {:.3g} (cell.size_dp[1] x size_dp[2])",
+                           limits.max_grid_cells, cells));
+  }
   // dt_node: where dt was given, or null for the bound's default; the keys name the phase's dt
   // and duration in r.
   auto check = [&](const Reader& r, const toml::node* dt_node, std::string_view dt_key,

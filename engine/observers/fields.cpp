@@ -41,6 +41,34 @@ void cell_range(double c, double R, double o, double d, int n, int& lo, int& hi)
 
 }  // namespace
 
+SceneFieldGrid scene_field_grid(const Scene& s) {
+  SceneFieldGrid out;
+  double& d = out.d_mean;
+  if (s.cell) {
+    d = 0.5 * (s.cell->diameter_min + s.cell->diameter_max);
+  } else {
+    for (const auto& p : s.particles) d += 2.0 * p.radius;
+    d /= static_cast<double>(std::max<std::size_t>(1, s.particles.size()));
+  }
+  const Vec3 lo = s.domain_min, hi = s.domain_max;
+  const double cell = s.fields ? s.fields->cell_dp * d : d;
+  // (1 + 1e-9): a domain of exactly n cells must not lose one to rounding. NaN (no extent or no
+  // diameter) counts as one cell, and the reader refuses such a scene.
+  const double ny = std::max(1.0, std::floor((hi.y - lo.y) / cell * (1 + 1e-9)));
+  const double nz = std::max(1.0, std::floor((hi.z - lo.z) / cell * (1 + 1e-9)));
+  out.cells = ny * nz;
+  constexpr double kMaxInt = std::numeric_limits<int>::max();
+  FieldGrid& g = out.grid;
+  g.lx = hi.x - lo.x;
+  g.ny = ny <= kMaxInt ? static_cast<int>(ny) : 0;
+  g.nz = nz <= kMaxInt ? static_cast<int>(nz) : 0;
+  g.y0 = lo.y;
+  g.z0 = lo.z;
+  g.dy = (hi.y - lo.y) / ny;
+  g.dz = (hi.z - lo.z) / nz;
+  return out;
+}
+
 FieldAccumulator::FieldAccumulator(const FieldGrid& g, double min_phi) : g_(g), min_phi_(min_phi) {
   check_grid(g, "FieldAccumulator");
   if (!(min_phi >= 0)) throw std::invalid_argument("FieldAccumulator: need min_phi >= 0");

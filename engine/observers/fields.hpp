@@ -24,6 +24,7 @@
 #include <vector>
 
 #include "engine/particles.hpp"
+#include "engine/scene.hpp"
 #include "engine/state.hpp"
 
 namespace wetdem {
@@ -35,6 +36,18 @@ struct FieldGrid {
   int nz = 0;
   double lx = 0;  // periodic length in x [m]
 };
+
+// The grid of a scene's [output.fields]: cells of cell_dp mean diameters d_mean (the cell's d_p,
+// or the mean diameter of the scene's particles) filling the domain in (y, z), at least one each
+// way. `cells` is ny nz counted before the conversion to int: the reader refuses scenes with more
+// than SceneLimits::max_grid_cells over all windows, and a domain without extent in y or z, so
+// that `grid` of an accepted scene is valid (ny and nz are 0 here when the count does not fit).
+struct SceneFieldGrid {
+  FieldGrid grid;
+  double d_mean = 0;
+  double cells = 0;
+};
+SceneFieldGrid scene_field_grid(const Scene& scene);
 
 class FieldAccumulator {
  public:

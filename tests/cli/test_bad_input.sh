@@ -184,7 +184,7 @@ scene "scene: zero radius" drop.toml "radius = 0.5e-3
 position = [0, 0, 0.5e-3]" "radius = 0
 position = [0, 0, 0.5e-3]" "wetdem: v.toml:17:10: particle.radius: expected a number > 0, got 0"
 scene "scene: zero diameter" cell.toml "diameter_min = 0.83e-3" "diameter_min = 0" \
-  "wetdem: v.toml:15:16: cell.diameter_min: expected a number > 0, got 0"
+  "wetdem: v.toml:15:16: cell.diameter_min: expected a number in [1e-100, 1e+100], got 0"
 scene "scene: zero cell size" cell.toml "size_dp = [10, 12, 12]" "size_dp = [10, 0, 12]" \
   "wetdem: v.toml:12:16: cell.size_dp[1]: expected a number > 0, got 0"
 scene "scene: Poisson ratio 0.5" drop.toml "poisson_ratio = 0.3" "poisson_ratio = 0.5" \
@@ -240,6 +240,68 @@ scene "scene: --set of an unknown key" drop.toml "" "" \
 scene "scene: --set of a non-physical value" drop.toml "" "" \
   "wetdem: --set material.glass.poisson_ratio=0.6: material.poisson_ratio: expected a number in (-1, 0.5), got 0.6" \
   --set material.glass.poisson_ratio=0.6
+# Scenes that `run` and `bench` accepted and then died on with SIGSEGV, or failed on after the
+# reader (found by tests/fuzz/fuzz_run.cpp; kept as seeds in tests/fuzz/seeds/run/).
+particles='[[particle]]
+id = 0
+material = "glass"
+radius = 0.5e-3
+position = [0, 0, 0.5e-3]
+
+[[particle]]
+id = 1
+material = "glass"
+radius = 0.5e-3
+position = [1.05e-3, 0, 0.5e-3]
+velocity = [-0.1, 0, 0]'
+no_particles="wetdem: v.toml:1:1: particle: expected at least one [[particle]] (or a [cell], which generates them), got none"
+scene "scene: no particles" drop.toml "$particles" "" "$no_particles"
+scene "scene: no particles (sorted)" drop.toml "$particles" "" "$no_particles" --set simulation.sort=true
+vary drop.toml v.toml "$particles" ""
+expect "scene: no particles (bench)" "$no_particles" bench v.toml --steps 10
+rm -f v.toml
+scene "scene: fields on a domain without extent in y" drop.toml "[[material]]" "[domain]
+min = [0, 0, 0]
+max = [0.01, 0, 0.01]
+
+[output.fields]
+every = 1e-4
+window = [0, 0.001]
+
+[[material]]" "wetdem: v.toml:8:7: domain.max: expected max > min, a finite extent, along y for [output.fields] (its grid spans the domain in y and z), got max = 0, min = 0" \
+  --set "simulation.periodic=[true, false, false]"
+scene "scene: a periodic length that is not finite" drop.toml "[[material]]" "[domain]
+min = [-1e308, 0, 0]
+max = [1e308, 0.01, 0.01]
+
+[[material]]" "wetdem: v.toml:8:7: domain.max: expected a finite periodic length max - min along x, got 1e+308 - (-1e+308)" \
+  --set "simulation.periodic=[true, false, false]"
+scene "scene: a fields grid too large" cell.toml "[cell.deposition]" "[output.fields]
+cell_dp = 0.01
+every = 1e-4
+window = [0, 0.001]
+[cell.deposition]" "wetdem: v.toml:20:11: output.fields.cell_dp: expected at most 1e+06 grid cells over all windows, got 1 window of 1.44e+06 cells (of side cell_dp x d_p = 1.03e-05 m); use a larger cell_dp or fewer windows"
+scene "scene: a surface profile too large" cell.toml "[cell.deposition]" "[output.series]
+every = 1e-4
+bin_width_dp = 1e-6
+[cell.deposition]" "wetdem: v.toml:21:16: output.series.bin_width_dp: expected a surface profile of at most 1e+06 bins (strips x bins along x), got 50 x 1e+07 = 5e+08; use a larger bin_width_dp or fewer strips"
+vary cell.toml c.toml "[cell.deposition]" 'walls = "flat"
+[output.series]
+every = 1e-4
+[cell.deposition]'
+scene "scene: a stationarity grid too large" c.toml "size_dp = [10, 12, 12]" "size_dp = [10, 12, 1e6]" \
+  "wetdem: --set simulation.stop_when_stationary={window=0.5}: simulation.stop_when_stationary: watches a (y, z) grid of one mean diameter: expected at most 1e+06 cells, got 1.2e+07 (cell.size_dp[1] x size_dp[2])" \
+  --set "simulation.stop_when_stationary={window=0.5}"
+rm -f c.toml
+# More threads than particles: each thread's domain without particles segfaulted. Now they run.
+for cmd in "run drop.toml --out threads --quiet" "bench drop.toml --steps 10 --warmup 0"; do
+  rc=0
+  # shellcheck disable=SC2086
+  "$WETDEM" $cmd --threads 3 >out 2>err || rc=$?
+  if [[ $rc == 0 ]]; then ok "scene: more threads than particles (${cmd%% *})"
+  else bad "scene: more threads than particles (${cmd%% *})" "exit code $rc: $(cat err)"; fi
+done
+rm -rf threads
 expect "scene: a file that does not exist" "wetdem: nothing.toml: no such file" run nothing.toml --out run
 expect "scene: a directory" "wetdem: empty: is a directory, not a scene file" run empty --out run
 
