@@ -12,10 +12,14 @@
 namespace wetdem {
 namespace {
 
-// A hash grid over placed spheres for overlap checks during insertion, periodic in x.
+// A hash grid over placed spheres for overlap checks during insertion, periodic in x. A cell's
+// key is its (x, y, z) index, 64-bit and clamped: a cell of an extreme size (Lx or Ly of 1e10
+// diameters, which the reader allows for a bed thin enough) only makes the grid coarser or the
+// buckets shared, never an overlap missed (every candidate's distance is checked).
 class PlacementGrid {
  public:
-  PlacementGrid(double cell, double lx) : cell_(cell), lx_(lx), nx_(std::max(1, int(lx / cell))) {}
+  PlacementGrid(double cell, double lx)
+      : cell_(cell), lx_(lx), nx_(static_cast<std::int64_t>(std::clamp(std::floor(lx / cell), 1.0, 1048576.0))) {}
 
   bool overlaps(const Vec3& p, double r, const std::vector<ParticleSpec>& placed) const {
     const auto [cx, cy, cz] = key(p);
@@ -39,16 +43,24 @@ class PlacementGrid {
   }
 
  private:
-  std::array<int, 3> key(const Vec3& p) const {
-    const int cx = ((int(std::floor(p.x / lx_ * nx_)) % nx_) + nx_) % nx_;
-    return {cx, int(std::floor(p.y / cell_)), int(std::floor(p.z / cell_))};
+  struct Key {
+    std::int64_t x, y, z;
+  };
+  Key key(const Vec3& p) const {
+    const std::int64_t cx = ((static_cast<std::int64_t>(std::floor(p.x / lx_ * nx_)) % nx_) + nx_) % nx_;
+    return {cx, index(p.y), index(p.z)};
   }
-  static std::int64_t pack(int x, int y, int z) {
-    return (std::int64_t(x) * 1000003 + y) * 1000003 + z;
+  std::int64_t index(double u) const {
+    return static_cast<std::int64_t>(std::clamp(std::floor(u / cell_), -1e15, 1e15));
+  }
+  // Unsigned: the mix of extreme indices wraps instead of overflowing.
+  static std::uint64_t pack(std::int64_t x, std::int64_t y, std::int64_t z) {
+    return (static_cast<std::uint64_t>(x) * 1000003u + static_cast<std::uint64_t>(y)) * 1000003u +
+           static_cast<std::uint64_t>(z);
   }
   double cell_, lx_;
-  int nx_;
-  std::unordered_map<std::int64_t, std::vector<int>> cells_;
+  std::int64_t nx_;
+  std::unordered_map<std::uint64_t, std::vector<int>> cells_;
 };
 
 }  // namespace

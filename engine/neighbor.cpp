@@ -119,7 +119,9 @@ void NeighborList::build(const std::vector<Vec3>& x, const std::vector<double>& 
   for (;;) {
     double total = 1;
     for (int k = 0; k < 3; ++k) {
-      nc[k] = std::max(1, static_cast<int>(std::floor(ext[k] / width)));
+      // Clamped before the conversion (a periodic length or a spread of 1e10 cells, NaN).
+      const double cells = std::floor(ext[k] / width);
+      nc[k] = cells >= 1 ? static_cast<int>(std::min(cells, 1e9)) : 1;
       total *= nc[k];
     }
     if (total <= 8.0 * static_cast<double>(n) + 64) break;

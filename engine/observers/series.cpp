@@ -1,5 +1,6 @@
 #include "engine/observers/series.hpp"
 
+#include <algorithm>
 #include <cmath>
 #include <stdexcept>
 
@@ -25,7 +26,9 @@ CellSeries::CellSeries(const Scene& scene, double dt)
   grid_.ly = scene.domain_max.y - scene.domain_min.y - 2.0 * margin;
   grid_.strips = scene.series->strips;
   grid_.bin_width = scene.series->bin_width_dp * d_mean;
-  every_steps_ = std::max(1L, std::lround(scene.series->every / dt));
+  // An interval longer than any run (every = 1e300 s) samples at t = 0 only, not every step (the
+  // out-of-range lround).
+  every_steps_ = std::max(1L, std::lround(std::min(scene.series->every / dt, 9e15)));
 }
 
 double mean_coordination(const System& sys) {

@@ -39,7 +39,7 @@ double spread(const std::vector<double>& t, const std::vector<double>& v, double
 
 StationarityMonitor::StationarityMonitor(const Scene& scene, double dt)
     : spec_(*scene.stop_when_stationary), grid_(cell_grid(scene)), block_(grid_) {
-  block_steps_ = std::max(1L, std::lround(0.25 * spec_.window / dt));
+  block_steps_ = std::max(1L, std::lround(std::min(0.25 * spec_.window / dt, 9e15)));  // lround in range
   sample_steps_ = std::max(1L, block_steps_ / 10);
 }
 
