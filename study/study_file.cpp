@@ -12,6 +12,7 @@
 #include <cmath>
 #include <filesystem>
 #include <map>
+#include <numeric>
 #include <string_view>
 
 #include "engine/toml_input.hpp"
@@ -24,10 +25,11 @@ using namespace input;
 
 const Keys kTopKeys{"study", "sweep"};
 const std::map<std::string_view, Keys> kTableKeys{
-    {"study", {"name", "base", "description", "set", "material", "damping", "bond_convention"}},
+    {"study",
+     {"name", "base", "description", "set", "material", "damping", "order", "bond_convention"}},
     {"study.bond_convention", {"diameter", "gravity"}},
-    {"sweep", {"bond", "gamma", "rho_p", "v_shear", "replicas", "point"}},
-    {"sweep.point", {"bond", "gamma", "rho_p", "v_shear", "replicas"}},
+    {"sweep", {"bond", "gamma", "rho_p", "v_shear", "replicas", "scene", "linked", "point"}},
+    {"sweep.point", {"bond", "gamma", "rho_p", "v_shear", "replicas", "set"}},
 };
 
 // A table of the study file, checked against its schema ("" is the top level).
@@ -89,7 +91,8 @@ void apply_study_override(toml::table& root, const std::string& expr) {
   const std::string& key = parts.back();
   const Keys& keys = kTableKeys.at(schema);
   if (std::find(keys.begin(), keys.end(), key) == keys.end() ||
-      (schema == "sweep" && key == "point") || (schema == "study" && key == "bond_convention"))
+      (schema == "sweep" && (key == "point" || key == "scene" || key == "linked")) ||
+      (schema == "study" && key == "bond_convention"))
     throw error(fmt::format("unknown key '{}' in [{}]{}", key, schema, did_you_mean(key, keys)));
 
   toml::table* target = &child_table(root, parts[0], where);
@@ -110,7 +113,171 @@ double scaled_damping(const StudySpec& s, double v) {
   return s.damping_an_base * std::pow(s.v_base / v, 0.2);
 }
 
+// A TOML basic string: quotes, backslashes and control characters escaped.
+std::string toml_string(std::string_view v) {
+  std::string out = "\"";
+  for (const char c : v) {
+    const auto u = static_cast<unsigned char>(c);
+    if (c == '"' || c == '\\')
+      out += '\\', out += c;
+    else if (u < 0x20 || u == 0x7f)
+      out += fmt::format("\\u{:04x}", u);
+    else
+      out += c;
+  }
+  return out + "\"";
+}
+
+bool bare_key(std::string_view k) {
+  return !k.empty() && std::all_of(k.begin(), k.end(), [](char c) {
+    return std::isalnum(static_cast<unsigned char>(c)) || c == '_' || c == '-';
+  });
+}
+
+// "file:line:column" of a value or a key, for messages.
+std::string at_of(const toml::node& n, const std::string& file) { return location(n.source(), file); }
+std::string at_of(const toml::key& k, const std::string& file) { return location(k.source(), file); }
+
+template <class Where>
+[[noreturn]] void fail_at(const Where& n, const std::string& file, const std::string& label,
+                          const std::string& what) {
+  throw InputError(fmt::format("{}: {}: {}", at_of(n, file), label, what));
+}
+
+// A scene key as written in the study file ("cell.size_dp", or the path of TOML dotted keys):
+// parts trimmed and joined by '.'; empty when a part is empty.
+std::string normalised_key(std::string_view key) {
+  std::string out;
+  for (std::size_t b = 0;;) {
+    const auto e = key.find('.', b);
+    const std::string part = trim(key.substr(b, e == std::string_view::npos ? e : e - b));
+    if (part.empty()) return {};
+    out += (out.empty() ? "" : ".") + part;
+    if (e == std::string_view::npos) break;
+    b = e + 1;
+  }
+  return out;
+}
+
+// The leaves of a table of scene keys: "cell.size_dp" = [...] and cell.size_dp = [...] (a table
+// cell with a key size_dp) give the same key. In file order.
+struct Leaf {
+  std::string key;  // as written, joined with '.'
+  const toml::node* value;
+  const toml::key* name;
+};
+void leaves(const toml::table& t, const std::string& prefix, std::vector<Leaf>& out) {
+  for (auto&& [k, v] : t) {
+    const std::string key = prefix.empty() ? std::string(k.str()) : prefix + "." + std::string(k.str());
+    if (const toml::table* sub = v.as_table())
+      leaves(*sub, key, out);
+    else
+      out.push_back({key, &v, &k});
+  }
+}
+bool before(const toml::source_region& a, const toml::source_region& b) {
+  return a.begin.line != b.begin.line ? a.begin.line < b.begin.line : a.begin.column < b.begin.column;
+}
+std::vector<Leaf> leaves_in_file_order(const toml::table& t) {
+  std::vector<Leaf> out;
+  leaves(t, "", out);
+  std::stable_sort(out.begin(), out.end(),
+                   [](const Leaf& a, const Leaf& b) { return before(a.name->source(), b.name->source()); });
+  return out;
+}
+
+// The keys the sweep itself sets, and the inputs of a Bond convention taken from the scene: a
+// scene axis or a point's set must not set them ("" when `key` may be swept).
+std::string reserved_key(const StudySpec& s, const std::string& key) {
+  const std::string m = "material." + s.material + ".";
+  if (key == m + "density") return "the swept material's density is rho_p: give it as rho_p";
+  if (key == m + "surface_tension")
+    return "the swept material's surface tension is gamma: give it as gamma (or bond)";
+  if (key == m + "damping_an" && s.damping == DampingRule::scale_with_v)
+    return "A_n is derived from V under damping = \"scale_with_v\"; sweep it with damping = \"fixed\"";
+  if (key == "cell.v_shear") return "the shear speed is v_shear: give it in [sweep] or [[sweep.linked]]";
+  if (key == "cell.seed" || key == "simulation.seed")
+    return "the seeds are the base seed + the replica: give replicas";
+  if (s.base_scene.cell && s.bond_convention.diameter == "mean" &&
+      (key == "cell.diameter_min" || key == "cell.diameter_max"))
+    return "d_p of the Bond convention is the base scene's mean diameter; give "
+           "study.bond_convention.diameter as a number in m to sweep the diameters";
+  if (s.bond_convention.gravity == "scene" && key == "simulation.gravity")
+    return "g of the Bond convention is the base scene's gravity; give "
+           "study.bond_convention.gravity as a number in m/s^2 to sweep it";
+  return {};
+}
+
+// The resolved value of `key` in a run's canonical scene ("key = value" lines), with a material
+// named in the key looked up by its index; nullopt when the canonical form has no such line.
+std::optional<std::string> canonical_value(const std::string& canonical, const Scene& scene,
+                                           std::string key) {
+  if (key.starts_with("material.")) {
+    const auto last = key.rfind('.');
+    const std::string name = key.substr(9, last - 9);
+    const int index = scene.material_index(name);
+    if (index < 0) return std::nullopt;
+    key = fmt::format("material.{}{}", index, key.substr(last));
+  }
+  const std::string head = key + " = ";
+  for (std::size_t b = 0; b < canonical.size();) {
+    auto e = canonical.find('\n', b);
+    if (e == std::string::npos) e = canonical.size();
+    if (canonical.compare(b, head.size(), head) == 0) {
+      std::string v = canonical.substr(b + head.size(), e - b - head.size());
+      if (v.size() >= 2 && v.front() == '"' && v.back() == '"') v = v.substr(1, v.size() - 2);
+      return v;
+    }
+    b = e + 1;
+  }
+  return std::nullopt;
+}
+
+// A point's "PATH=VALUE": the value as TOML text (a bare word that is not TOML is a string, as
+// for --set).
+std::string override_value_text(const std::string& value) {
+  try {
+    const toml::table t = toml::parse(std::string_view("v = " + value));
+    if (t.size() == 1) return toml_value_text(*t.get("v"));
+  } catch (const toml::parse_error&) {
+  }
+  return toml_string(value);
+}
+
 }  // namespace
+
+std::string toml_value_text(const toml::node& n) {
+  if (auto i = n.as_integer()) return fmt::format("{}", i->get());
+  if (auto f = n.as_floating_point()) {
+    const double x = f->get();
+    if (std::isnan(x)) return "nan";
+    if (std::isinf(x)) return x > 0 ? "inf" : "-inf";
+    // Shortest round trip; an integral value stays a float in TOML ("10.0"), as it was written.
+    std::string t = fmt::format("{}", x);
+    if (t.find_first_of(".eE") == std::string::npos) t += ".0";
+    return t;
+  }
+  if (auto b = n.as_boolean()) return b->get() ? "true" : "false";
+  if (auto str = n.as_string()) return toml_string(str->get());
+  if (auto a = n.as_array()) {
+    std::string out = "[";
+    for (std::size_t k = 0; k < a->size(); ++k) out += (k ? ", " : "") + toml_value_text(*a->get(k));
+    return out + "]";
+  }
+  if (auto t = n.as_table()) {
+    std::string out;
+    for (auto&& [k, v] : *t)
+      out += fmt::format("{}{} = {}", out.empty() ? "" : ", ",
+                         bare_key(k.str()) ? std::string(k.str()) : toml_string(k.str()), toml_value_text(v));
+    return out.empty() ? "{}" : "{ " + out + " }";
+  }
+  return show(n);  // a date or time: no scene key takes one, the scene reader says so
+}
+
+std::string toml_value_display(const toml::node& n) {
+  if (auto str = n.as_string()) return str->get();
+  return toml_value_text(n);
+}
 
 std::string BondConvention::statement() const {
   return fmt::format(
@@ -197,6 +364,16 @@ StudySpec parse_study(const std::string& text, const std::string& path,
     else
       st.fail(*st.node("damping"), "damping",
               fmt::format("expected \"scale_with_v\" or \"fixed\", got \"{}\"", *d));
+  }
+  s.study_at = st.where();
+  if (auto o = st.maybe_string("order")) {
+    if (*o == "longest_first")
+      s.order = RunOrder::longest_first;
+    else if (*o == "plan")
+      s.order = RunOrder::plan;
+    else
+      st.fail(*st.node("order"), "order",
+              fmt::format("expected \"longest_first\" or \"plan\", got \"{}\"", *o));
   }
 
   // The base scene, with `set`. Its messages locate themselves (a file position or the --set
@@ -292,29 +469,187 @@ StudySpec parse_study(const std::string& text, const std::string& path,
     sw.fail(*sw.node("gamma"), "gamma", "give either bond or gamma, not both");
   s.bond = no_negative_zero(sw.numbers("bond", kNonNegative));
   s.gamma = no_negative_zero(sw.numbers("gamma", kNonNegative));
-  const bool product = !s.bond.empty() || !s.gamma.empty();
-  for (auto key : {"rho_p", "v_shear"})
-    if (sw.node(key) && !product)
-      sw.fail(*sw.node(key), key,
-              "needs bond or gamma in [sweep] (the sweep is the product bond or gamma x rho_p x "
-              "v_shear); give explicit points as [[sweep.point]] tables");
-  auto check_v = [&](const Reader& r, std::string_view key) {
-    if (r.node(key) && !b.cell)
-      r.fail(*r.node(key), key, "needs a [cell] in the base scene (the shear cell's wall speed)");
-  };
-  check_v(sw, "v_shear");
   s.rho_p = sw.numbers("rho_p", kPositive);
   s.v_shear = sw.numbers("v_shear", kPositive);
   for (auto [key, values] : {std::pair{"bond", &s.bond}, std::pair{"gamma", &s.gamma},
                               std::pair{"rho_p", &s.rho_p}, std::pair{"v_shear", &s.v_shear}})
     reject_repeats(sw, key, *values);
-  if (s.rho_p.empty()) s.rho_p = {s.rho_base};
-  if (s.v_shear.empty()) s.v_shear = {s.v_base};
   s.replicas = static_cast<int>(sw.maybe_integer("replicas", kReplicas).value_or(1));
+
+  // Scene axes ([sweep.scene]: one axis per key) and linked tables ([[sweep.linked]]).
+  struct Swept {
+    std::string by;  // the axis that sweeps it, for messages
+    std::string at;
+  };
+  std::map<std::string, Swept> swept;  // scene key or sweep quantity -> where it is swept
+  for (auto key : {"bond", "gamma", "rho_p", "v_shear", "replicas"})
+    if (sw.node(key)) swept[key] = {"[sweep]", at_of(*sw.node(key), path)};
+  const Keys quantities{"bond", "gamma", "rho_p", "v_shear", "replicas"};
+  auto scene_key = [&](const Leaf& leaf, const std::string& label, bool linked) {
+    const std::string key = normalised_key(leaf.key);
+    if (key.find('.') == std::string::npos)
+      fail_at(*leaf.name, path, label,
+              fmt::format("expected {}a scene key TABLE.KEY (as for --set, e.g. \"cell.size_dp\"), "
+                          "got '{}'{}",
+                          linked ? "bond, gamma, rho_p, v_shear, replicas or " : "", leaf.key,
+                          linked ? did_you_mean(leaf.key, quantities) : ""));
+    if (const std::string why = reserved_key(s, key); !why.empty())
+      fail_at(*leaf.name, path, label, fmt::format("{} cannot be swept here: {}", key, why));
+    return key;
+  };
+  auto claim = [&](const std::string& key, const toml::key& name, const std::string& label,
+                   const std::string& by) {
+    if (auto it = swept.find(key); it != swept.end())
+      fail_at(name, path, label,
+              fmt::format("{} is swept twice: also by {} at {}", key, it->second.by, it->second.at));
+    swept[key] = {by, at_of(name, path)};
+  };
+  // The values of one member: a non-empty array.
+  auto member_values = [&](const Leaf& leaf, const std::string& label) -> const toml::array& {
+    const toml::array* a = leaf.value->as_array();
+    if (!a || a->empty())
+      fail_at(*leaf.value, path, label,
+              fmt::format("expected a non-empty array of values, one for each run of the axis, got {}",
+                          a ? "an empty array" : type_name(*leaf.value)));
+    return *a;
+  };
+  auto settings_of = [&](const std::string& key, const toml::array& a, const std::string& label) {
+    std::vector<SceneSetting> out;
+    for (std::size_t k = 0; k < a.size(); ++k)
+      out.push_back({key, toml_value_text(*a.get(k)), at_of(*a.get(k), path), fmt::format("{}[{}]", label, k)});
+    return out;
+  };
+  struct Placed {
+    toml::source_region where;
+    SweepAxis axis;
+  };
+  std::vector<Placed> axes;
+  if (const toml::table* scene_t = table_of(sw, "scene")) {
+    for (const Leaf& leaf : leaves_in_file_order(*scene_t)) {
+      const std::string label = "sweep.scene." + leaf.key;
+      const std::string key = scene_key(leaf, label, false);
+      claim(key, *leaf.name, label, "[sweep.scene]");
+      const toml::array& a = member_values(leaf, label);
+      SweepAxis axis;
+      axis.name = label;
+      axis.at = at_of(*leaf.name, path);
+      axis.size = a.size();
+      const std::vector<SceneSetting> values = settings_of(key, a, label);
+      for (std::size_t k = 0; k < values.size(); ++k) {
+        for (std::size_t j = 0; j < k; ++j)
+          if (values[k].value == values[j].value)
+            fail_at(*a.get(k), path, values[k].label,
+                    fmt::format("expected distinct values, got {} again (first as [{}]): the sweep "
+                                "would make the same runs twice",
+                                values[k].value, j));
+        axis.values.push_back({values[k]});
+      }
+      axes.push_back({leaf.name->source(), std::move(axis)});
+    }
+  }
+  const std::vector<const toml::table*> linked_t = tables_of(sw, "linked");
+  for (std::size_t g = 0; g < linked_t.size(); ++g) {
+    const toml::table& t = *linked_t[g];
+    const std::string name = fmt::format("sweep.linked[{}]", g);
+    Keys own;
+    for (auto&& [k, v] : t) own.push_back(k.str());
+    const Reader r(t, name, "[[sweep.linked]]", own, path);
+    SweepAxis axis;
+    axis.name = name;
+    axis.at = r.where();
+    std::string first;  // the member that set the axis's length
+    const std::vector<Leaf> members = leaves_in_file_order(t);
+    if (members.empty())
+      throw InputError(fmt::format("{}: {}: expected the keys that vary together, e.g. "
+                                   "\"cell.size_dp\" = [...] and \"cell.fill_height_dp\" = [...]",
+                                   r.where(), name));
+    for (const Leaf& leaf : members) {
+      const std::string label = name + "." + leaf.key;
+      const toml::array& a = member_values(leaf, label);
+      if (axis.size == 0) {
+        axis.size = a.size();
+        first = leaf.key;
+      } else if (a.size() != axis.size) {
+        fail_at(*leaf.value, path, label,
+                fmt::format("expected {} values, as many as {} has (the keys of a [[sweep.linked]] "
+                            "table vary together), got {}",
+                            axis.size, first, a.size()));
+      }
+      const std::string& k = leaf.key;
+      if (k == "bond" || k == "gamma" || k == "rho_p" || k == "v_shear" || k == "replicas") {
+        if (k == "replicas") {
+          for (std::size_t j = 0; j < a.size(); ++j) {
+            const toml::node& e = *a.get(j);
+            const auto i = e.as_integer();
+            if (!i || !kReplicas.contains(static_cast<double>(i->get())))
+              fail_at(e, path, fmt::format("{}[{}]", label, j),
+                      fmt::format("expected an integer{}, got {}", kReplicas.text(),
+                                  i ? show(e) : type_name(e)));
+            axis.replicas.push_back(static_cast<int>(i->get()));
+          }
+        } else {
+          const Range range = k == "bond" || k == "gamma" ? kNonNegative : kPositive;
+          std::vector<double> values;
+          for (std::size_t j = 0; j < a.size(); ++j)
+            values.push_back(no_negative_zero(r.to_number(*a.get(j), fmt::format("{}[{}]", k, j), range)));
+          (k == "bond" ? axis.bond : k == "gamma" ? axis.gamma : k == "rho_p" ? axis.rho_p : axis.v_shear) =
+              values;
+        }
+        if ((k == "bond" && swept.count("gamma")) || (k == "gamma" && swept.count("bond")))
+          fail_at(*leaf.name, path, label,
+                  fmt::format("give either bond or gamma, not both ({} by {} at {})",
+                              k == "bond" ? "gamma" : "bond",
+                              swept[k == "bond" ? "gamma" : "bond"].by, swept[k == "bond" ? "gamma" : "bond"].at));
+        claim(k, *leaf.name, label, name);
+        continue;
+      }
+      const std::string key = scene_key(leaf, label, true);
+      claim(key, *leaf.name, label, name);
+      const std::vector<SceneSetting> values = settings_of(key, a, label);
+      if (axis.values.empty()) axis.values.resize(a.size());
+      for (std::size_t j = 0; j < values.size(); ++j) axis.values[j].push_back(values[j]);
+    }
+    if (axis.values.empty()) axis.values.resize(axis.size);
+    axes.push_back({t.source(), std::move(axis)});
+  }
+  std::stable_sort(axes.begin(), axes.end(),
+                   [](const Placed& a, const Placed& b) { return before(a.where, b.where); });
+  for (Placed& a : axes) s.axes.push_back(std::move(a.axis));
+  for (const SweepAxis& a : s.axes)
+    for (const auto& value : a.values)
+      for (const SceneSetting& x : value)
+        if (std::find(s.scene_keys.begin(), s.scene_keys.end(), x.key) == s.scene_keys.end())
+          s.scene_keys.push_back(x.key);
+
+  const bool product = swept.count("bond") || swept.count("gamma");
+  for (auto key : {"rho_p", "v_shear", "replicas"}) {
+    if (!swept.count(key) || product || (std::string_view(key) == "replicas" && sw.node(key))) continue;
+    throw InputError(fmt::format(
+        "{}: {}: needs bond or gamma in [sweep] (the sweep is the product bond or gamma x rho_p x "
+        "v_shear); give explicit points as [[sweep.point]] tables",
+        swept[key].at, swept[key].by == "[sweep]" ? "sweep." + std::string(key) : swept[key].by + "." + key));
+  }
+  if (!s.axes.empty() && !product)
+    throw InputError(fmt::format("{}: {}: a scene axis needs bond or gamma in [sweep] or in "
+                                 "[[sweep.linked]] (the sweep is their product)",
+                                 s.axes.front().at, s.axes.front().name));
+  auto check_v = [&](const Reader& r, std::string_view key) {
+    if (r.node(key) && !b.cell)
+      r.fail(*r.node(key), key, "needs a [cell] in the base scene (the shear cell's wall speed)");
+  };
+  check_v(sw, "v_shear");
+  for (std::size_t g = 0; g < linked_t.size(); ++g)
+    if (!b.cell && linked_t[g]->get("v_shear"))
+      fail_at(*linked_t[g]->get("v_shear"), path, fmt::format("sweep.linked[{}].v_shear", g),
+              "needs a [cell] in the base scene (the shear cell's wall speed)");
+  const bool linked_rho = swept.count("rho_p") && swept["rho_p"].by != "[sweep]";
+  const bool linked_v = swept.count("v_shear") && swept["v_shear"].by != "[sweep]";
+  if (s.rho_p.empty() && !linked_rho) s.rho_p = {s.rho_base};
+  if (s.v_shear.empty() && !linked_v) s.v_shear = {s.v_base};
 
   // The damping is rescaled through damping_an, which needs the base to give it (not a
   // restitution target) and no [[pair]] damping of the swept material that would stay fixed.
-  auto check_damping = [&](const Reader& r, const toml::node& n, std::string_view key, double v) {
+  auto check_damping = [&](const toml::node& n, const std::string& key, double v) {
     if (s.damping == DampingRule::fixed || v == s.v_base) return;
     std::string why;
     if (b.damping_sources[mi].from_restitution)
@@ -325,20 +660,27 @@ StudySpec parse_study(const std::string& text, const std::string& path,
       if (p.damping_an && (p.a == s.material_index || p.b == s.material_index))
         why = fmt::format("a [[pair]] of material '{}' sets damping_an", s.material);
     if (!why.empty())
-      r.fail(n, key,
-             fmt::format("damping = \"scale_with_v\" cannot rescale A_n to this speed: {}; use "
-                         "damping = \"fixed\" or change the base scene",
-                         why));
+      fail_at(n, path, key,
+              fmt::format("damping = \"scale_with_v\" cannot rescale A_n to this speed: {}; use "
+                          "damping = \"fixed\" or change the base scene",
+                          why));
   };
   if (const toml::node* n = sw.node("v_shear")) {
     const toml::array* a = n->as_array();
     for (std::size_t k = 0; k < s.v_shear.size(); ++k)
-      check_damping(sw, a ? *a->get(k) : *n, a ? fmt::format("v_shear[{}]", k) : "v_shear",
+      check_damping(a ? *a->get(k) : *n, a ? fmt::format("sweep.v_shear[{}]", k) : "sweep.v_shear",
                     s.v_shear[k]);
   }
+  for (std::size_t g = 0; g < linked_t.size(); ++g)
+    if (const toml::node* n = linked_t[g]->get("v_shear"))
+      for (std::size_t k = 0; k < n->as_array()->size(); ++k) {
+        const toml::node& e = *n->as_array()->get(k);
+        check_damping(e, fmt::format("sweep.linked[{}].v_shear[{}]", g, k), e.value<double>().value_or(0));
+      }
 
-  for (const toml::table* t : tables_of(sw, "point")) {
-    const Reader r = table_reader(*t, "sweep.point", "[[sweep.point]]", path);
+  const std::vector<const toml::table*> point_t = tables_of(sw, "point");
+  for (std::size_t q = 0; q < point_t.size(); ++q) {
+    const Reader r = table_reader(*point_t[q], "sweep.point", "[[sweep.point]]", path);
     SweepPoint p;
     p.at = r.where();
     if (r.node("bond") && r.node("gamma"))
@@ -349,15 +691,48 @@ StudySpec parse_study(const std::string& text, const std::string& path,
     check_v(r, "v_shear");
     p.rho_p = r.maybe_number("rho_p", kPositive).value_or(s.rho_base);
     p.v_shear = r.maybe_number("v_shear", kPositive).value_or(s.v_base);
-    if (r.node("v_shear")) check_damping(r, *r.node("v_shear"), "v_shear", p.v_shear);
+    if (r.node("v_shear")) check_damping(*r.node("v_shear"), "sweep.point.v_shear", p.v_shear);
     p.replicas = static_cast<int>(r.maybe_integer("replicas", kReplicas).value_or(s.replicas));
+    if (const toml::node* n = r.node("set")) {
+      const toml::array* a = n->as_array();
+      if (!a)
+        r.fail(*n, "set", fmt::format("expected an array of \"PATH=VALUE\" strings, got {}", type_name(*n)));
+      for (std::size_t k = 0; k < a->size(); ++k) {
+        const toml::node& e = *a->get(k);
+        const std::string label = fmt::format("sweep.point[{}].set[{}]", q, k);
+        const auto split = e.is_string() ? split_override(e.as_string()->get()) : std::nullopt;
+        const std::string key =
+            split ? normalised_key(trim(e.as_string()->get().substr(0, e.as_string()->get().find('=')))) : "";
+        if (!split || key.find('.') == std::string::npos || split->value.empty())
+          fail_at(e, path, label,
+                  fmt::format("expected a scene override \"PATH=VALUE\", e.g. \"cell.size_dp=[10, 41, 25]\", "
+                              "got {}",
+                              e.is_string() ? show(e) : type_name(e)));
+        if (const std::string why = reserved_key(s, key); !why.empty())
+          fail_at(e, path, label, fmt::format("{} cannot be set here: {}", key, why));
+        for (const SceneSetting& other : p.set)
+          if (other.key == key)
+            fail_at(e, path, label, fmt::format("{} is set twice in this point (also at {})", key, other.at));
+        p.set.push_back({key, override_value_text(split->value), at_of(e, path), label});
+        if (std::find(s.scene_keys.begin(), s.scene_keys.end(), key) == s.scene_keys.end())
+          s.scene_keys.push_back(key);
+      }
+    }
     s.points.push_back(p);
   }
   if (!product && s.points.empty()) sw.missing("bond", " (or 'gamma', or [[sweep.point]] tables)");
-  double runs = product ? static_cast<double>((s.bond.empty() ? s.gamma : s.bond).size()) *
-                              static_cast<double>(s.rho_p.size()) *
-                              static_cast<double>(s.v_shear.size()) * s.replicas
-                        : 0.0;
+  double runs = 0;
+  if (product) {
+    runs = 1;
+    for (const auto& v : {s.bond.empty() ? s.gamma : s.bond, s.rho_p, s.v_shear})
+      if (!v.empty()) runs *= static_cast<double>(v.size());
+    if (!swept.count("replicas") || swept["replicas"].by == "[sweep]") runs *= s.replicas;
+    for (const SweepAxis& a : s.axes) {
+      double n = static_cast<double>(a.size);
+      if (!a.replicas.empty()) n = std::accumulate(a.replicas.begin(), a.replicas.end(), 0.0);
+      runs *= n;
+    }
+  }
   for (const SweepPoint& p : s.points) runs += p.replicas;
   if (runs > kMaxRuns)
     throw InputError(fmt::format("{}: sweep: expected at most {:g} runs, got {:g}", s.sweep_at,
@@ -371,19 +746,54 @@ std::vector<RunPlan> enumerate_runs(const StudySpec& s) {
     bool by_bond;
     double value, rho, v;
     int replica;
+    std::vector<const SceneSetting*> settings;  // in the order they are applied
   };
   std::vector<Candidate> candidates;
-  const bool by_bond = !s.bond.empty();
-  for (double x : by_bond ? s.bond : s.gamma)
-    for (double rho : s.rho_p)
-      for (double v : s.v_shear)
-        for (int r = 0; r < s.replicas; ++r)
-          candidates.push_back({s.sweep_at, "sweep", by_bond, x, rho, v, r});
+  bool product = !s.bond.empty() || !s.gamma.empty();
+  for (const SweepAxis& a : s.axes) product = product || !a.bond.empty() || !a.gamma.empty();
+  if (product) {
+    // The axes as an odometer, the first one outermost; without axes, one pass.
+    std::vector<std::size_t> at(s.axes.size(), 0);
+    for (;;) {
+      std::optional<double> bond, gamma, rho, v;
+      std::optional<int> replicas;
+      std::vector<const SceneSetting*> settings;
+      for (std::size_t d = 0; d < s.axes.size(); ++d) {
+        const SweepAxis& a = s.axes[d];
+        const std::size_t k = at[d];
+        if (!a.bond.empty()) bond = a.bond[k];
+        if (!a.gamma.empty()) gamma = a.gamma[k];
+        if (!a.rho_p.empty()) rho = a.rho_p[k];
+        if (!a.v_shear.empty()) v = a.v_shear[k];
+        if (!a.replicas.empty()) replicas = a.replicas[k];
+        for (const SceneSetting& x : a.values[k]) settings.push_back(&x);
+      }
+      const bool by_bond = bond || !s.bond.empty();
+      const std::vector<double> xs = bond    ? std::vector<double>{*bond}
+                                     : gamma ? std::vector<double>{*gamma}
+                                     : by_bond ? s.bond
+                                               : s.gamma;
+      const std::vector<double> rhos = rho ? std::vector<double>{*rho} : s.rho_p;
+      const std::vector<double> vs = v ? std::vector<double>{*v} : s.v_shear;
+      const int n = replicas.value_or(s.replicas);
+      for (double x : xs)
+        for (double r : rhos)
+          for (double w : vs)
+            for (int q = 0; q < n; ++q)
+              candidates.push_back({s.sweep_at, "sweep", by_bond, x, r, w, q, settings});
+      std::ptrdiff_t d = static_cast<std::ptrdiff_t>(s.axes.size()) - 1;
+      while (d >= 0 && ++at[static_cast<std::size_t>(d)] == s.axes[static_cast<std::size_t>(d)].size)
+        at[static_cast<std::size_t>(d--)] = 0;
+      if (d < 0) break;
+    }
+  }
   for (std::size_t k = 0; k < s.points.size(); ++k) {
     const SweepPoint& p = s.points[k];
+    std::vector<const SceneSetting*> settings;
+    for (const SceneSetting& x : p.set) settings.push_back(&x);
     for (int r = 0; r < p.replicas; ++r)
       candidates.push_back({p.at, fmt::format("sweep.point[{}]", k), p.bond.has_value(),
-                            p.bond ? *p.bond : *p.gamma, p.rho_p, p.v_shear, r});
+                            p.bond ? *p.bond : *p.gamma, p.rho_p, p.v_shear, r, settings});
   }
 
   const BondConvention& bc = s.bond_convention;
@@ -395,9 +805,11 @@ std::vector<RunPlan> enumerate_runs(const StudySpec& s) {
   std::vector<RunPlan> runs;
   std::map<std::string, std::size_t> seen;  // id -> index in runs
   std::vector<const Candidate*> made_by;    // parallel to runs
-  auto describe = [](const RunPlan& p) {
-    return fmt::format("Bo = {}, gamma = {} N/m, rho_p = {} kg/m^3, v_shear = {} m/s, replica {}",
-                       p.bond, p.gamma, p.rho_p, p.v_shear, p.replica);
+  auto describe = [](const RunPlan& p, const std::vector<const SceneSetting*>& settings) {
+    std::string d = fmt::format("Bo = {}, gamma = {} N/m, rho_p = {} kg/m^3, v_shear = {} m/s, replica {}",
+                                p.bond, p.gamma, p.rho_p, p.v_shear, p.replica);
+    for (const SceneSetting* x : settings) d += fmt::format(", {} = {}", x->key, x->value);
+    return d;
   };
   for (const Candidate& c : candidates) {
     RunPlan p;
@@ -413,6 +825,7 @@ std::vector<RunPlan> enumerate_runs(const StudySpec& s) {
     const double a_n = scaled_damping(s, c.v);
 
     p.overrides = s.set;
+    for (const SceneSetting* x : c.settings) p.overrides.push_back(x->override_expr());
     p.overrides.push_back(fmt::format("{}surface_tension={}", m, p.gamma));
     p.overrides.push_back(fmt::format("{}density={}", m, p.rho_p));
     if (cell) p.overrides.push_back(fmt::format("cell.v_shear={}", p.v_shear));
@@ -422,8 +835,18 @@ std::vector<RunPlan> enumerate_runs(const StudySpec& s) {
     try {
       p.scene = load_scene(s.base, p.overrides, s.scene_limits);
     } catch (const InputError& e) {
-      throw InputError(fmt::format(
-          "{}: {}: the run ({}) does not resolve: {}", c.at, c.origin, describe(p), e.what()));
+      const std::string what = e.what();
+      // The scene reader locates a value that came from an override by its expression: that is
+      // the scene setting's place in the study file. The run is named when its settings meet.
+      const std::string run = c.settings.size() > 1 ? fmt::format(" (in the run {})", describe(p, c.settings)) : "";
+      for (auto it = c.settings.rbegin(); it != c.settings.rend(); ++it)
+        if (what.starts_with(override_where((*it)->override_expr()) + ":"))
+          throw InputError(fmt::format("{}: {}: {}{}", (*it)->at, (*it)->label, what, run));
+      if (!c.settings.empty())
+        throw InputError(fmt::format("{}: {}: the run ({}) does not resolve: {}", c.settings.front()->at,
+                                     c.settings.front()->label, describe(p, c.settings), what));
+      throw InputError(fmt::format("{}: {}: the run ({}) does not resolve: {}", c.at, c.origin,
+                                   describe(p, c.settings), what));
     }
     p.damping_an = p.scene.materials[static_cast<std::size_t>(s.material_index)].damping_an;
     p.canonical = canonical_scene(p.scene);
@@ -437,7 +860,23 @@ std::vector<RunPlan> enumerate_runs(const StudySpec& s) {
       // repeats the product): which one was meant is not for us to guess.
       throw InputError(fmt::format(
           "{}: {}: the run ({}) is the same run {} as {} ({}) at {}: remove one of them", c.at,
-          c.origin, describe(p), p.id, q.origin, describe(q), made_by[it->second]->at));
+          c.origin, describe(p, c.settings), p.id, q.origin, describe(q, made_by[it->second]->settings),
+          made_by[it->second]->at));
+    }
+
+    // The scene columns: the resolved value where the canonical form has the key, else the
+    // override that set it.
+    for (const std::string& key : s.scene_keys) {
+      std::optional<std::string> v = canonical_value(p.canonical, p.scene, key);
+      for (auto o = p.overrides.rbegin(); !v && o != p.overrides.rend(); ++o) {
+        const auto eq = o->find('=');
+        if (eq != std::string::npos && normalised_key(trim(std::string_view(*o).substr(0, eq))) == key) {
+          const std::string text = override_value_text(trim(std::string_view(*o).substr(eq + 1)));
+          const toml::table t = toml::parse(std::string_view("v = " + text));
+          v = toml_value_display(*t.get("v"));
+        }
+      }
+      p.scene_values.emplace_back(key, v.value_or("-"));
     }
 
     for (const auto& q : p.scene.particles) p.mobile_particles += q.fixed ? 0 : 1;
@@ -453,6 +892,41 @@ std::vector<RunPlan> enumerate_runs(const StudySpec& s) {
     runs.push_back(std::move(p));
   }
   return runs;
+}
+
+std::vector<std::string> check_recorded_outputs(const StudySpec& s, const std::vector<RunPlan>& runs) {
+  std::size_t cells = 0, no_series = 0, no_fields = 0;
+  const RunPlan* nothing = nullptr;
+  std::size_t n_nothing = 0;
+  for (const RunPlan& p : runs) {
+    if (!p.scene.cell) continue;
+    ++cells;
+    no_series += p.scene.series ? 0 : 1;
+    no_fields += p.scene.fields ? 0 : 1;
+    if (!p.scene.series && !p.scene.fields) {
+      if (!nothing) nothing = &p;
+      ++n_nothing;
+    }
+  }
+  if (nothing)
+    throw InputError(fmt::format(
+        "{}: study: {} the analysis uses: {}no [output.series] (A/A0, the surface) and no "
+        "[output.fields] (band phi, Bo_loc, the Bo_c fit); add them to the base scene {} or to "
+        "study.set (configs/README.md)",
+        s.study_at,
+        n_nothing == cells ? fmt::format("the runs record nothing") : fmt::format("{} of {} runs record nothing", n_nothing, cells),
+        n_nothing == cells ? "" : fmt::format("run {} ({}) has ", nothing->id, nothing->origin), s.base));
+  std::vector<std::string> warnings;
+  auto of = [&](std::size_t n) { return n == cells ? std::string("the runs have") : fmt::format("{} of {} runs have", n, cells); };
+  if (no_series)
+    warnings.push_back(fmt::format("{}: {} no [output.series]: the report will have no A/A0 curves, "
+                                   "surface profiles or stationary A/A0 for them",
+                                   s.file, of(no_series)));
+  if (no_fields)
+    warnings.push_back(fmt::format("{}: {} no [output.fields]: the report will have no band phi, "
+                                   "Bo_loc, fields or Bo_c fit for them",
+                                   s.file, of(no_fields)));
+  return warnings;
 }
 
 }  // namespace wetdem

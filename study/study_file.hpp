@@ -1,6 +1,7 @@
 #pragma once
 // Study files: a base scene and a sweep over the global Bond number (or the surface tension), the
-// bead density and the shear velocity, enumerated into fully resolved runs (configs/studies/).
+// bead density, the shear velocity and any scene key, enumerated into fully resolved runs
+// (configs/studies/).
 //
 //   [study]
 //   name = "bond_collapse"          # [A-Za-z0-9_.-]+
@@ -10,6 +11,9 @@
 //   material = "beads"              # optional: the swept material (default: the cell's bed
 //                                   # material, or the scene's only material)
 //   damping = "scale_with_v"        # or "fixed" (default scale_with_v)
+//   order = "longest_first"         # or "plan": the order `study run` starts runs in (default
+//                                   # longest_first: the campaign does not end on one long run;
+//                                   # plan: the enumeration order, e.g. the cheap cells first)
 //   [study.bond_convention]         # optional; these are the defaults
 //   diameter = "mean"               # d_p: (diameter_min + diameter_max)/2 of [cell], or the mean
 //                                   # diameter of the material's particles; or a number in m
@@ -20,9 +24,28 @@
 //   rho_p = [2000, 850]             # kg/m^3 (default: the base material's density)
 //   v_shear = [0.016, 0.16]         # m/s (default: the base cell's; needs a [cell])
 //   replicas = 1                    # seeds per point
+//   [sweep.scene]                   # scene axes: any scene key (a --set PATH), each one axis of
+//   "cell.walls" = ["rough", "flat"]  # the product; the values as in the scene file
+//   [[sweep.linked]]                # keys that vary together: element k of every array is one
+//   "cell.size_dp" = [[10, 24, 12], [10, 41, 25]]  # value of this axis (all of one length);
+//   "cell.fill_height_dp" = [8, 20]               # members: scene keys and bond, gamma, rho_p,
+//   replicas = [3, 1]                             # v_shear, replicas (then not in [sweep])
 //   [[sweep.point]]                 # explicit points: bond or gamma; rho_p, v_shear and
-//   gamma = 0.07                    # replicas default to the base's and the sweep's
-//   rho_p = 850
+//   gamma = 0.07                    # replicas default to the base's and the sweep's; scene
+//   rho_p = 850                     # keys of their own in set = ["PATH=VALUE", ...] (not the
+//   set = ["cell.size_dp=[10, 41, 25]"]  # product's scene axes: a point runs the base with set)
+//
+// The product: the scene axes and linked tables outermost, in the order the file gives them
+// (the first one outermost), then bond or gamma, rho_p, v_shear (those not linked), replicas
+// innermost. A scene key is written quoted ("cell.size_dp") or as TOML dotted keys (cell.size_dp,
+// the same key). A scene key may be swept once (in [sweep.scene] or one [[sweep.linked]]); keys
+// the sweep derives are refused there: the swept material's density, surface_tension (and
+// damping_an under scale_with_v), cell.v_shear, cell.seed, simulation.seed, and the inputs of the
+// Bond convention taken from the scene (cell.diameter_min/max under diameter = "mean",
+// simulation.gravity under gravity = "scene"). Every value reaches the run's scene as a --set
+// override after study.set, so the scene reader checks it; its message is located at the value
+// in the study file. The swept scene keys (axes, then the points' set keys) are the study's
+// scene columns (StudySpec::scene_keys): `study plan`, the catalogue, `study results`, the report.
 //
 // Derived inputs (PHYSICS.md §2, §5):
 //   Bo = 9 gamma / (4 rho_p d_p^2 g)  <=>  gamma = 4 Bo rho_p d_p^2 g / 9
@@ -37,9 +60,12 @@
 // Refused besides what each key's comment says: an empty array, a value repeated in an array,
 // replicas above 10000, more than 100000 runs in all, a base that is not an existing file, and two
 // entries that resolve to the same run (the same id).
+#include <toml++/toml.h>
+
 #include <cstdint>
 #include <optional>
 #include <string>
+#include <utility>
 #include <vector>
 
 #include "engine/scene.hpp"
@@ -63,13 +89,39 @@ struct BondConvention {
 
 enum class DampingRule { scale_with_v, fixed };
 
+// One scene setting of the sweep: the scene key (its --set PATH), the value as TOML text and
+// where the study file gives it.
+struct SceneSetting {
+  std::string key;    // normalised PATH: parts trimmed, joined by '.' ("cell.size_dp")
+  std::string value;  // TOML, one line ("[10, 24, 12]", "\"rough\"")
+  std::string at;     // "file:line:column" of the value
+  std::string label;  // the study key, for messages: "sweep.scene.cell.size_dp[1]"
+  std::string override_expr() const { return key + "=" + value; }
+};
+
 // One [[sweep.point]]: exactly one of bond and gamma.
 struct SweepPoint {
   std::optional<double> bond, gamma;
   double rho_p = 0, v_shear = 0;  // resolved (base values when not given)
   int replicas = 1;
+  std::vector<SceneSetting> set;  // its own scene keys, after study.set
   std::string at;  // "file:line:column" of the table, for messages
 };
+
+// One axis of the product beside bond/gamma, rho_p, v_shear and replicas: a [sweep.scene] key
+// (one member) or a [[sweep.linked]] table (its members vary together). Value k of the axis is
+// element k of every member.
+struct SweepAxis {
+  std::string name;  // "sweep.scene.cell.walls" or "sweep.linked[0]"
+  std::string at;    // where it is given
+  std::size_t size = 0;
+  // Sweep quantities linked here: empty, or `size` values.
+  std::vector<double> bond, gamma, rho_p, v_shear;
+  std::vector<int> replicas;
+  std::vector<std::vector<SceneSetting>> values;  // [k]: the scene settings of value k
+};
+
+enum class RunOrder { longest_first, plan };
 
 struct StudySpec {
   std::string file;  // the study file, as given
@@ -93,6 +145,14 @@ struct StudySpec {
   std::vector<double> rho_p, v_shear;  // resolved: [rho_base], [v_base] when not given
   int replicas = 1;
   std::vector<SweepPoint> points;
+  // Scene axes and linked tables, outermost first. Without them the product is what it was
+  // before scene axes existed: the same runs, in the same order, with the same ids.
+  std::vector<SweepAxis> axes;
+  // The swept scene keys, the study's scene columns: the axes' keys in file order, then the
+  // points' set keys in order of first appearance.
+  std::vector<std::string> scene_keys;
+  RunOrder order = RunOrder::longest_first;
+  std::string study_at;  // "file:line:column" of [study], for messages
   std::string sweep_at;  // "file:line:column" of [sweep], for messages
   SceneLimits scene_limits;  // for the base scene and every run's
 };
@@ -119,6 +179,10 @@ struct RunPlan {
   double d_p = 0, g = 0;  // of the Bond convention, for the record
   std::uint64_t seed = 0;
   int replica = 0;
+  // The value of each of the study's scene_keys in this run, as text for columns: the resolved
+  // value of the run's scene where the canonical form has the key (defaults included, strings
+  // unquoted: "[10, 24, 12]", "rough"), else the value of the override that set it, else "-".
+  std::vector<std::pair<std::string, std::string>> scene_values;
   std::vector<std::string> overrides;  // applied to the base scene: study.set, then the sweep's
   Scene scene;                         // load_scene(base, overrides)
   std::string canonical;               // canonical_scene(scene)
@@ -131,9 +195,26 @@ struct RunPlan {
   double estimated_particle_steps = 0;
 };
 
-// Every run of the study: the product (outermost bond or gamma, then rho_p, then v_shear, then
-// the replicas), then the explicit points in file order with their replicas. A run whose resolved
-// scene (id) equals an earlier one's is an InputError naming both.
+// Every run of the study: the product (outermost the scene axes and linked tables, then bond or
+// gamma, then rho_p, then v_shear, then the replicas), then the explicit points in file order with
+// their replicas. A run's overrides are study.set, its scene settings (axes or the point's set),
+// then the sweep's material, speed, damping and seed keys. A run whose resolved scene (id) equals
+// an earlier one's is an InputError naming both; a run whose scene does not resolve is one located
+// at the scene setting the scene reader complained about (else at the run's first setting, or at
+// [sweep] or its point).
 std::vector<RunPlan> enumerate_runs(const StudySpec& spec);
+
+// What the runs record for the analysis and the report (shear-cell runs; other scenes are not
+// checked): A/A0 and the surface need [output.series], band φ, Bo_loc and the Bo_c fit need
+// [output.fields]. Throws InputError, located at [study], when a run records neither (the study
+// would end with nothing to analyse); returns one warning per output that some runs lack (what
+// the report will be without), empty when every run records both.
+std::vector<std::string> check_recorded_outputs(const StudySpec& spec,
+                                                const std::vector<RunPlan>& runs);
+
+// A TOML value as one line of TOML ("[10, 24, 12]", "\"rough\"", "{ window = 4, tolerance =
+// 0.002 }"); and as a column shows it (a string without its quotes).
+std::string toml_value_text(const toml::node& value);
+std::string toml_value_display(const toml::node& value);
 
 }  // namespace wetdem

@@ -21,8 +21,12 @@ namespace {
 
 namespace fs = std::filesystem;
 
-// The source tree, from this file's path (tests/unit/test_study.cpp).
-fs::path source_dir() { return fs::path(__FILE__).parent_path().parent_path().parent_path(); }
+// The source tree, from this file's path (tests/unit/test_study.cpp), absolute: __FILE__ is
+// relative to the build directory under ccache's CCACHE_BASEDIR, and the study files below live in
+// a temporary directory.
+fs::path source_dir() {
+  return fs::absolute(fs::path(__FILE__)).parent_path().parent_path().parent_path().lexically_normal();
+}
 std::string ci_scene() { return (source_dir() / "configs" / "ci.toml").string(); }
 
 // A study file in a fresh temporary directory; `{base}` in the text is the CI cell's path.
