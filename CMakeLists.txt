@@ -109,6 +109,7 @@ add_library(wetdem_study STATIC
   study/canonical.cpp
   study/results.cpp
   study/scheduler.cpp
+  study/progress.cpp
   study/slurm.cpp
   study/analysis.cpp
   study/accuracy.cpp

@@ -12,11 +12,13 @@
 #include <optional>
 #include <set>
 #include <string>
+#include <thread>
 
 #include "cli/commands.hpp"
 #include "db/catalogue.hpp"
 #include "reports/report.hpp"
 #include "study/check.hpp"
+#include "study/progress.hpp"
 #include "study/scheduler.hpp"
 #include "study/slurm.hpp"
 #include "study/study_file.hpp"
@@ -25,10 +27,6 @@ namespace fs = std::filesystem;
 
 namespace wetdem::cli {
 namespace {
-
-// The throughput the plan's time estimate assumes per core (bench/README.md: the reduced cell
-// runs at 4-5e6 particle-steps/s on one core of this machine).
-constexpr double kPlanParticleStepsPerCoreSecond = 4e6;
 
 std::string catalogue_path(const std::string& dir) { return (fs::path(dir) / "catalogue.sqlite").string(); }
 
@@ -76,9 +74,47 @@ std::optional<std::string> unknown_selection(const StudyOptions& o, const Catalo
 
 std::string csv_number(double v) { return std::isfinite(v) ? fmt::format("{}", v) : std::string("nan"); }
 
+// A CSV field: quoted (RFC 4180) when it holds a comma, a quote or a line break.
+std::string csv_field(const std::string& v) {
+  if (v.find_first_of(",\"\n\r") == std::string::npos) return v;
+  std::string out = "\"";
+  for (const char c : v) out += c == '"' ? std::string("\"\"") : std::string(1, c);
+  return out + "\"";
+}
+
+// The widths of the scene columns: each as wide as its key and its widest value.
+std::vector<int> column_widths(const std::vector<std::string>& keys,
+                               const std::vector<std::map<std::string, std::string>>& rows) {
+  std::vector<int> w;
+  for (const std::string& k : keys) {
+    std::size_t n = k.size();
+    for (const auto& row : rows)
+      if (const auto it = row.find(k); it != row.end()) n = std::max(n, it->second.size());
+    w.push_back(static_cast<int>(n));
+  }
+  return w;
+}
+std::string scene_header(const std::vector<std::string>& keys, const std::vector<int>& w) {
+  std::string out;
+  for (std::size_t k = 0; k < keys.size(); ++k) out += fmt::format(" {:<{}}", keys[k], w[k]);
+  return out;
+}
+std::string scene_cells(const std::vector<std::string>& keys, const std::vector<int>& w,
+                        const std::map<std::string, std::string>& row) {
+  std::string out;
+  for (std::size_t k = 0; k < keys.size(); ++k) {
+    const auto it = row.find(keys[k]);
+    out += fmt::format(" {:<{}}", it == row.end() ? std::string("-") : it->second, w[k]);
+  }
+  return out;
+}
+
 int plan(const StudyOptions& o) {
   const StudySpec spec = load_study(o.file, o.sets);
   const std::vector<RunPlan> plans = enumerate_runs(spec);
+  // Refused before anything is printed when the runs would record nothing the analysis uses.
+  for (const std::string& w : check_recorded_outputs(spec, plans))
+    std::fprintf(stderr, "wetdem: warning: %s\n", w.c_str());
   const std::string dir = o.dir.empty() ? default_study_dir(spec) : o.dir;
   // Read-only use of an existing catalogue: which runs are already there and in what state.
   std::map<std::string, std::string> known;
@@ -86,19 +122,25 @@ int plan(const StudyOptions& o) {
     Catalogue cat = Catalogue::open(catalogue_path(dir));
     for (const CatalogueRun& r : cat.runs()) known[r.id] = r.status;
   }
+  std::vector<std::map<std::string, std::string>> rows;
+  for (const RunPlan& p : plans) rows.emplace_back(p.scene_values.begin(), p.scene_values.end());
+  const std::vector<int> widths = column_widths(spec.scene_keys, rows);
   std::printf("study %s: %zu runs from %s\n", spec.name.c_str(), plans.size(), spec.base.c_str());
   std::printf("%s\n", spec.bond_convention.statement().c_str());
-  std::printf("%-16s %9s %10s %7s %7s %11s %6s %9s %10s %9s  %s\n", "id", "Bo", "gamma", "rho_p", "V",
-              "A_n", "seed", "particles", "p-steps", "core_s", "state");
+  std::printf("%-16s %9s %10s %7s %7s%s %11s %6s %9s %10s %9s  %s\n", "id", "Bo", "gamma", "rho_p", "V",
+              scene_header(spec.scene_keys, widths).c_str(), "A_n", "seed", "particles", "p-steps", "core_s",
+              "state");
   double total = 0;
-  for (const RunPlan& p : plans) {
+  for (std::size_t k = 0; k < plans.size(); ++k) {
+    const RunPlan& p = plans[k];
     const double seconds = p.estimated_particle_steps / kPlanParticleStepsPerCoreSecond;
-    const auto k = known.find(p.id);
-    const std::string state = k == known.end() ? "new" : k->second;
+    const auto kn = known.find(p.id);
+    const std::string state = kn == known.end() ? "new" : kn->second;
     if (state != "done") total += seconds / 3600.0;
-    std::printf("%-16s %9.4f %10.5g %7.5g %7.4g %11.5g %6llu %9lld %10.3g %9.3g  %s\n", p.id.c_str(), p.bond,
-                p.gamma, p.rho_p, p.v_shear, p.damping_an, static_cast<unsigned long long>(p.seed),
-                static_cast<long long>(p.mobile_particles), p.estimated_particle_steps, seconds, state.c_str());
+    std::printf("%-16s %9.4f %10.5g %7.5g %7.4g%s %11.5g %6llu %9lld %10.3g %9.3g  %s\n", p.id.c_str(), p.bond,
+                p.gamma, p.rho_p, p.v_shear, scene_cells(spec.scene_keys, widths, rows[k]).c_str(), p.damping_an,
+                static_cast<unsigned long long>(p.seed), static_cast<long long>(p.mobile_particles),
+                p.estimated_particle_steps, seconds, state.c_str());
   }
   std::printf("estimated cost of the runs not done: %.3g core-hours at %.0e particle-steps/s per core "
               "(deposition counted at its max_duration, an upper bound); directory %s\n",
@@ -120,18 +162,24 @@ int status(const StudyOptions& o) {
   }
   collect_study(o.dir, &queue);
   Catalogue cat = Catalogue::open(catalogue_path(o.dir));
+  const double now = now_seconds();
   for (const std::string& study : cat.studies()) {
     if (!o.study.empty() && study != o.study) continue;
     const auto runs = cat.runs(study);
     if (!o.run.empty() &&
         std::none_of(runs.begin(), runs.end(), [&](const CatalogueRun& r) { return r.id == o.run; }))
       continue;
+    const std::vector<std::string> keys = cat.study(study)->scene_keys;
+    std::vector<std::map<std::string, std::string>> rows;
+    for (const CatalogueRun& r : runs) rows.push_back(r.scene);
+    const std::vector<int> widths = column_widths(keys, rows);
     std::map<std::string, int> count;
+    std::vector<RunCost> costs;
+    int running = 0;
     std::printf("study %s: %zu runs\n", study.c_str(), runs.size());
-    std::printf("%-16s %9s %9s %7s %7s %-12s %-11s %6s %10s %8s %8s  %s\n", "id", "Bo", "gamma", "rho_p", "V",
-                "status", "phase", "done%", "t", "attempts", "wall_s", "note");
+    std::printf("%-16s %9s %9s %7s %7s%s %-12s %-11s %6s %10s %8s %8s  %s\n", "id", "Bo", "gamma", "rho_p", "V",
+                scene_header(keys, widths).c_str(), "status", "phase", "done%", "t", "attempts", "wall_s", "note");
     for (const CatalogueRun& r : runs) {
-      if (!o.run.empty() && r.id != o.run) continue;
       std::string st = r.status, note = r.failure;
       const std::string queued = st == "done" ? std::string() : queue.active(r.slurm_job);
       // "running" with nobody holding the lock (nor Slurm running its task): its manager or
@@ -145,22 +193,40 @@ int status(const StudyOptions& o) {
         st = "queued";
         note.clear();
       }
+      const std::map<std::string, double> res = st == "done" ? cat.results(r.id) : std::map<std::string, double>{};
+      costs.push_back(run_cost(r, res, st == "queued" ? "pending" : st));
+      running += st == "running" ? 1 : 0;
+      if (!o.run.empty() && r.id != o.run) continue;
       if (note.empty() && r.checkpoint_time >= 0 && st != "done")
         note = fmt::format("checkpoint: {} t = {:.4g} s", r.checkpoint_phase, r.checkpoint_time);
       if (!r.slurm_job.empty() && st != "done")
         note += fmt::format("{}Slurm {}{}", note.empty() ? "" : "; ", r.slurm_job,
                             queued.empty() ? "" : " " + queued);
       // A fallback to an older checkpoint, a storage fault (study/check.hpp).
-      if (const std::string fault = storage_note(cat.attempts(r.id), st); !fault.empty())
+      const std::vector<CatalogueAttempt> attempts = cat.attempts(r.id);
+      if (const std::string fault = storage_note(attempts, st); !fault.empty())
         note += (note.empty() ? "" : "; ") + fault;
+      // A running run's wall time so far: its earlier attempts and the open one until now.
+      const double wall = st == "running" ? elapsed_wall_seconds(r, attempts, now) : r.wall_seconds;
+      if (st == "running" && r.throughput > 0)
+        note += fmt::format("{}{:.3g} particle-steps/s", note.empty() ? "" : "; ", r.throughput);
       ++count[st];
-      std::printf("%-16s %9.4f %9.5g %7.5g %7.4g %-12s %-11s %6.1f %10.4g %8lld %8.1f  %s\n", r.id.c_str(), r.bond,
-                  r.gamma, r.rho_p, r.v_shear, st.c_str(), r.phase.empty() ? "-" : r.phase.c_str(),
-                  100 * r.progress, r.sim_time, static_cast<long long>(r.attempts), r.wall_seconds, note.c_str());
+      std::printf("%-16s %9.4f %9.5g %7.5g %7.4g%s %-12s %-11s %6.1f %10.4g %8lld %8.1f  %s\n", r.id.c_str(),
+                  r.bond, r.gamma, r.rho_p, r.v_shear, scene_cells(keys, widths, r.scene).c_str(), st.c_str(),
+                  r.phase.empty() ? "-" : r.phase.c_str(), 100 * r.progress, r.sim_time,
+                  static_cast<long long>(r.attempts), wall, note.c_str());
     }
     std::string summary;
     for (const auto& [s, n] : count) summary += fmt::format("{}{} {}", summary.empty() ? "" : ", ", n, s);
     std::printf("%s\n", summary.c_str());
+    // What is left, at --jobs or the number running now (else one per core).
+    if (o.run.empty()) {
+      const int jobs = o.jobs > 0 ? o.jobs
+                       : running > 0 ? running
+                                     : static_cast<int>(std::max(1u, std::thread::hardware_concurrency()));
+      const CampaignEstimate e = estimate_campaign(costs, jobs, 1, kPlanParticleStepsPerCoreSecond);
+      std::printf("%s\n", estimate_line(e, jobs, now).c_str());
+    }
   }
   if (queue.asked && !queue.available)
     std::printf("(squeue is not available here: runs queued in Slurm show as pending or interrupted)\n");
@@ -226,7 +292,16 @@ int results(const StudyOptions& o) {
       rows.push_back(std::move(row));
     }
   }
+  // The swept scene keys of the studies listed, in their order: a column each, after status.
+  std::vector<std::string> scene_keys;
+  for (const std::string& study : cat.studies()) {
+    if (!o.study.empty() && study != o.study) continue;
+    const std::vector<std::string> own = cat.study(study)->scene_keys;
+    for (const std::string& k : own)
+      if (std::find(scene_keys.begin(), scene_keys.end(), k) == scene_keys.end()) scene_keys.push_back(k);
+  }
   std::string header = "study,id,bond,gamma,rho_p,v_shear,damping_an,seed,replica,status";
+  for (const auto& k : scene_keys) header += "," + csv_field(k);
   for (const auto& k : keys) header += "," + k;
   std::cout << header << '\n';
   for (const Row& row : rows) {
@@ -234,6 +309,10 @@ int results(const StudyOptions& o) {
     std::cout << row.study << ',' << r.id << ',' << csv_number(r.bond) << ',' << csv_number(r.gamma) << ','
               << csv_number(r.rho_p) << ',' << csv_number(r.v_shear) << ',' << csv_number(r.damping_an) << ','
               << r.seed << ',' << r.replica << ',' << r.status;
+    for (const auto& k : scene_keys) {
+      const auto it = r.scene.find(k);
+      std::cout << ',' << (it == r.scene.end() ? std::string() : csv_field(it->second));
+    }
     for (const auto& k : keys) {
       const auto it = row.res.find(k);
       std::cout << ',' << (it == row.res.end() ? std::string() : csv_number(it->second));
@@ -424,6 +503,15 @@ CLI::App* add_study_command(CLI::App& app, StudyOptions& o) {
   s->add_option("--study", o.study, "Only this study of the directory")->type_name("NAME");
   s->add_option("--run", o.run, "Only this run (its id, as `study plan` and `study status` print it)")
       ->type_name("ID");
+  s->add_option("--jobs,-j", o.jobs,
+                "Runs at once for the finishing time (default: as many as are running now, else one "
+                "per core)")
+      ->check(CLI::Range(1, 4096))
+      ->type_name("N");
+  s->footer(
+      "wall_s of a running run is its wall time so far. The last line of each study is what is "
+      "left: core-hours and the finishing time from the throughput measured on its runs "
+      "(study/progress.hpp), the work counted in full (an upper bound).");
   s->callback([&o] { o.action = "status"; });
 
   CLI::App* c = study->add_subcommand("results", "The runs' scalar results as CSV on stdout");

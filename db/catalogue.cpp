@@ -14,13 +14,14 @@
 namespace wetdem {
 namespace {
 
-constexpr int kSchemaVersion = 2;
+constexpr int kSchemaVersion = 3;
 constexpr int kBusyTimeoutMs = 60000;
 
 const char* const kSchema = R"sql(
 CREATE TABLE IF NOT EXISTS meta(key TEXT PRIMARY KEY, value TEXT);
 CREATE TABLE IF NOT EXISTS studies(
-  name TEXT PRIMARY KEY, file TEXT, text TEXT, convention TEXT, created TEXT, updated TEXT);
+  name TEXT PRIMARY KEY, file TEXT, text TEXT, convention TEXT, created TEXT, updated TEXT,
+  scene_keys TEXT);
 CREATE TABLE IF NOT EXISTS runs(
   id TEXT PRIMARY KEY,
   scene_text TEXT NOT NULL,
@@ -33,7 +34,10 @@ CREATE TABLE IF NOT EXISTS runs(
   failure TEXT, phase TEXT, sim_time REAL, progress REAL, updated TEXT,
   started TEXT, finished TEXT, wall_seconds REAL, host TEXT, threads INTEGER,
   wetdem_version TEXT, git_commit TEXT, checkpoint_phase TEXT, checkpoint_time REAL,
-  slurm_job TEXT);
+  slurm_job TEXT, throughput REAL);
+CREATE TABLE IF NOT EXISTS run_scene(
+  run_id TEXT NOT NULL REFERENCES runs(id), key TEXT NOT NULL, value TEXT,
+  PRIMARY KEY(run_id, key));
 CREATE TABLE IF NOT EXISTS study_runs(
   study TEXT NOT NULL REFERENCES studies(name), run_id TEXT NOT NULL REFERENCES runs(id),
   point INTEGER, PRIMARY KEY(study, run_id));
@@ -52,6 +56,10 @@ const char* const kMigrations[] = {
     "ALTER TABLE runs ADD COLUMN slurm_job TEXT;"
     "ALTER TABLE attempts ADD COLUMN slurm_job TEXT;"
     "ALTER TABLE attempts ADD COLUMN worker_attempt INTEGER;",
+    // 2 -> 3: scene axes (their values per run, run_scene, made by the schema above; the study's
+    // columns) and the throughput of running runs.
+    "ALTER TABLE studies ADD COLUMN scene_keys TEXT;"
+    "ALTER TABLE runs ADD COLUMN throughput REAL;",
 };
 static_assert(std::size(kMigrations) == kSchemaVersion - 1);
 
@@ -114,7 +122,7 @@ const char* const kRunColumns =
     "coalesce(sim_time, 0), coalesce(progress, 0), coalesce(updated, ''), coalesce(started, ''), "
     "coalesce(finished, ''), coalesce(wall_seconds, 0), coalesce(host, ''), coalesce(threads, 0), "
     "coalesce(wetdem_version, ''), coalesce(git_commit, ''), coalesce(checkpoint_phase, ''), "
-    "coalesce(checkpoint_time, -1), coalesce(slurm_job, '')";
+    "coalesce(checkpoint_time, -1), coalesce(slurm_job, ''), coalesce(throughput, 0)";
 
 CatalogueRun read_run(const Stmt& s) {
   CatalogueRun r;
@@ -147,7 +155,19 @@ CatalogueRun read_run(const Stmt& s) {
   r.checkpoint_phase = s.text(26);
   r.checkpoint_time = s.real(27);
   r.slurm_job = s.text(28);
+  r.throughput = s.real(29);
   return r;
+}
+
+std::vector<std::string> split_lines(const std::string& text) {
+  std::vector<std::string> out;
+  for (std::size_t b = 0; b < text.size();) {
+    auto e = text.find('\n', b);
+    if (e == std::string::npos) e = text.size();
+    if (e > b) out.push_back(text.substr(b, e - b));
+    b = e + 1;
+  }
+  return out;
 }
 
 }  // namespace
@@ -241,18 +261,22 @@ Catalogue Catalogue::open(const std::string& path) {
 }
 
 void Catalogue::upsert_study(const std::string& name, const std::string& file,
-                             const std::string& text, const std::string& convention) {
+                             const std::string& text, const std::string& convention,
+                             const std::vector<std::string>& scene_keys) {
   const std::string now = now_utc();
+  std::string keys;
+  for (const auto& k : scene_keys) keys += k + "\n";
   impl_->transaction([&] {
     impl_->stmt(
-             "INSERT INTO studies(name, file, text, convention, created, updated) "
-             "VALUES(?1, ?2, ?3, ?4, ?5, ?5) ON CONFLICT(name) DO UPDATE SET file = ?2, text = ?3, "
-             "convention = ?4, updated = ?5")
+             "INSERT INTO studies(name, file, text, convention, created, updated, scene_keys) "
+             "VALUES(?1, ?2, ?3, ?4, ?5, ?5, ?6) ON CONFLICT(name) DO UPDATE SET file = ?2, text = ?3, "
+             "convention = ?4, updated = ?5, scene_keys = ?6")
         .bind(1, name)
         .bind(2, file)
         .bind(3, text)
         .bind(4, convention)
         .bind(5, now)
+        .bind(6, keys)
         .step();
   });
 }
@@ -276,6 +300,12 @@ bool Catalogue::add_run(const std::string& study, std::int64_t point, const Cata
         .bind(2, r.id)
         .bind(3, point)
         .step();
+    for (const auto& [key, value] : r.scene)
+      impl_->stmt("INSERT OR IGNORE INTO run_scene(run_id, key, value) VALUES(?1, ?2, ?3)")
+          .bind(1, r.id)
+          .bind(2, key)
+          .bind(3, value)
+          .step();
   });
   return added;
 }
@@ -289,28 +319,38 @@ std::vector<std::string> Catalogue::studies() const {
 
 std::optional<CatalogueStudy> Catalogue::study(const std::string& name) const {
   Stmt s = impl_->stmt(
-      "SELECT name, file, text, convention, created, updated FROM studies WHERE name = ?1");
+      "SELECT name, file, text, convention, created, updated, coalesce(scene_keys, '') FROM studies "
+      "WHERE name = ?1");
   s.bind(1, name);
   if (!s.step()) return std::nullopt;
-  return CatalogueStudy{s.text(0), s.text(1), s.text(2), s.text(3), s.text(4), s.text(5)};
+  return CatalogueStudy{s.text(0), s.text(1), s.text(2), s.text(3), s.text(4), s.text(5),
+                        split_lines(s.text(6))};
 }
 
 std::vector<CatalogueRun> Catalogue::runs(const std::string& study) const {
   std::vector<CatalogueRun> out;
+  std::map<std::string, std::size_t> at;  // id -> index in out
   if (study.empty()) {
     Stmt s = impl_->stmt(fmt::format("SELECT {} FROM runs ORDER BY id", kRunColumns));
     while (s.step()) out.push_back(read_run(s));
-    return out;
+  } else {
+    Stmt s = impl_->stmt(fmt::format(
+        "SELECT {}, sr.point FROM runs JOIN study_runs sr ON sr.run_id = runs.id "
+        "WHERE sr.study = ?1 ORDER BY sr.point",
+        kRunColumns));
+    s.bind(1, study);
+    while (s.step()) {
+      out.push_back(read_run(s));
+      out.back().point = s.integer(30);
+    }
   }
-  Stmt s = impl_->stmt(fmt::format(
-      "SELECT {}, sr.point FROM runs JOIN study_runs sr ON sr.run_id = runs.id "
-      "WHERE sr.study = ?1 ORDER BY sr.point",
-      kRunColumns));
-  s.bind(1, study);
-  while (s.step()) {
-    out.push_back(read_run(s));
-    out.back().point = s.integer(29);
-  }
+  for (std::size_t k = 0; k < out.size(); ++k) at[out[k].id] = k;
+  Stmt v = impl_->stmt(study.empty() ? "SELECT run_id, key, value FROM run_scene"
+                                     : "SELECT run_id, key, value FROM run_scene WHERE run_id IN "
+                                       "(SELECT run_id FROM study_runs WHERE study = ?1)");
+  if (!study.empty()) v.bind(1, study);
+  while (v.step())
+    if (auto it = at.find(v.text(0)); it != at.end()) out[it->second].scene[v.text(1)] = v.text(2);
   return out;
 }
 
@@ -318,7 +358,11 @@ std::optional<CatalogueRun> Catalogue::run(const std::string& id) const {
   Stmt s = impl_->stmt(fmt::format("SELECT {} FROM runs WHERE id = ?1", kRunColumns));
   s.bind(1, id);
   if (!s.step()) return std::nullopt;
-  return read_run(s);
+  CatalogueRun r = read_run(s);
+  Stmt v = impl_->stmt("SELECT key, value FROM run_scene WHERE run_id = ?1");
+  v.bind(1, id);
+  while (v.step()) r.scene[v.text(0)] = v.text(1);
+  return r;
 }
 
 std::int64_t Catalogue::begin_attempt(const std::string& id, const std::string& host,
@@ -333,6 +377,7 @@ std::int64_t Catalogue::begin_attempt(const std::string& id, const std::string& 
     attempt = q.integer(0) + 1;
     impl_->stmt(
              "UPDATE runs SET status = 'running', attempts = ?2, failure = NULL, updated = ?3, "
+             "throughput = NULL, "
              "started = coalesce(started, ?3), host = ?4, threads = ?5, wetdem_version = ?6, "
              "git_commit = ?7 WHERE id = ?1")
         .bind(1, id)
@@ -359,14 +404,17 @@ std::int64_t Catalogue::begin_attempt(const std::string& id, const std::string& 
 }
 
 void Catalogue::update_progress(const std::string& id, const std::string& phase, double sim_time,
-                                double fraction) {
+                                double fraction, double throughput) {
   impl_->transaction([&] {
-    impl_->stmt("UPDATE runs SET phase = ?2, sim_time = ?3, progress = ?4, updated = ?5 WHERE id = ?1")
+    impl_->stmt(
+             "UPDATE runs SET phase = ?2, sim_time = ?3, progress = ?4, updated = ?5, "
+             "throughput = CASE WHEN ?6 < 0 THEN throughput ELSE ?6 END WHERE id = ?1")
         .bind(1, id)
         .bind(2, phase)
         .bind(3, sim_time)
         .bind(4, fraction)
         .bind(5, now_utc())
+        .bind(6, throughput)
         .step();
   });
 }

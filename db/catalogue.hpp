@@ -4,15 +4,20 @@
 // workers write their own run files); several managers may share it: WAL mode, a busy timeout and
 // one transaction per change.
 //
-// Schema (version 2):
+// Schema (version 3):
 //   meta(key PRIMARY KEY, value)                      schema_version
-//   studies(name PRIMARY KEY, file, text, convention, created, updated)
+//   studies(name PRIMARY KEY, file, text, convention, created, updated, scene_keys)
+//     scene_keys: the study's swept scene keys (its scene columns), one per line ("" or NULL: none)
 //   runs(id PRIMARY KEY, scene_text, canonical, bond, gamma, rho_p, v_shear, damping_an, seed,
 //        replica, particles, estimated_particle_steps, status, attempts, failure, phase, sim_time,
 //        progress, updated, started, finished, wall_seconds, host, threads, wetdem_version,
-//        git_commit, checkpoint_phase, checkpoint_time, slurm_job)
+//        git_commit, checkpoint_phase, checkpoint_time, slurm_job, throughput)
 //     status: pending | running | done | failed | interrupted (stopped by a signal, resumable)
 //     slurm_job: "JOBID_INDEX", the Slurm array task the run was last submitted to (NULL: never)
+//     throughput: particle-steps per second of wall time of its running attempt, as its manager
+//       measured it from the worker's status lines (NULL: not measured)
+//   run_scene(run_id, key, value, PRIMARY KEY(run_id, key))
+//     the run's value of each swept scene key of the studies that list it, as text ("[10, 24, 12]")
 //   study_runs(study, run_id, point, PRIMARY KEY(study, run_id))     runs may serve many studies
 //   attempts(run_id, attempt, host, pid, threads, started, ended, outcome, message, resumed_from,
 //            slurm_job, worker_attempt, PRIMARY KEY(run_id, attempt))
@@ -20,8 +25,9 @@
 //     made by a batch worker, its array task and its number in runs/<id>/worker.status
 //   results(run_id, key, value, PRIMARY KEY(run_id, key))           scalar results of done runs
 //
-// Version 1 (no slurm_job, no worker_attempt) is migrated in place on open (ALTER TABLE ... ADD
-// COLUMN); a catalogue of a newer version than this wetdem's is refused.
+// Older versions are migrated in place on open (ALTER TABLE ... ADD COLUMN, CREATE TABLE): 1 had
+// no slurm_job, no worker_attempt; 2 no scene_keys, no throughput, no run_scene. A catalogue of a
+// newer version than this wetdem's is refused.
 #include <cstdint>
 #include <map>
 #include <memory>
@@ -44,10 +50,13 @@ struct CatalogueRun {
   std::string checkpoint_phase;  // of the run's last checkpoint ("" if none)
   double checkpoint_time = -1;   // its simulated time
   std::string slurm_job;         // "JOBID_INDEX" of its last Slurm submission ("" if none)
+  double throughput = 0;         // particle-steps/s of its running attempt (0: not measured)
+  std::map<std::string, std::string> scene;  // swept scene key -> its value in this run
 };
 
 struct CatalogueStudy {
   std::string name, file, text, convention, created, updated;
+  std::vector<std::string> scene_keys;  // its swept scene keys, in column order
 };
 
 struct CatalogueAttempt {
@@ -69,9 +78,10 @@ class Catalogue {
   ~Catalogue();
 
   void upsert_study(const std::string& name, const std::string& file, const std::string& text,
-                    const std::string& convention);
+                    const std::string& convention, const std::vector<std::string>& scene_keys = {});
   // Adds the run unless its id is already there (same physics: the old run stands) and lists it
-  // under `study` as point `point`. Returns true if the run is new.
+  // under `study` as point `point`; its scene values (run.scene) are added to those it has.
+  // Returns true if the run is new.
   bool add_run(const std::string& study, std::int64_t point, const CatalogueRun& run);
 
   std::vector<std::string> studies() const;
@@ -81,12 +91,14 @@ class Catalogue {
   std::vector<CatalogueRun> runs(const std::string& study = {}) const;
   std::optional<CatalogueRun> run(const std::string& id) const;
 
-  // A new attempt of run `id`: status running, attempts + 1. Returns the attempt number.
+  // A new attempt of run `id`: status running, attempts + 1, throughput not yet measured.
+  // Returns the attempt number.
   std::int64_t begin_attempt(const std::string& id, const std::string& host, std::int64_t pid,
                              int threads, double resumed_from, const std::string& version,
                              const std::string& commit);
+  // `throughput`: particle-steps per second of the running attempt (< 0: leave as it is).
   void update_progress(const std::string& id, const std::string& phase, double sim_time,
-                       double fraction);
+                       double fraction, double throughput = -1);
   // The worker wrote a checkpoint (phase deposition or shear, at simulated time `sim_time`).
   void note_checkpoint(const std::string& id, const std::string& phase, double sim_time);
   // Ends an attempt: outcome done, failed or interrupted (also the run's new status).
@@ -125,7 +137,7 @@ class Catalogue {
   // first seen ended.
   void record_worker_attempt(const std::string& id, const CatalogueAttempt& a, double wall_seconds,
                              const std::string& version, const std::string& commit);
-  // The schema version of the open catalogue (2 after a migration).
+  // The schema version of the open catalogue (3 after a migration).
   int schema_version() const;
 
  private:

@@ -26,6 +26,7 @@
 #include "db/catalogue.hpp"
 #include "db/checkpoint.hpp"
 #include "study/check.hpp"
+#include "study/progress.hpp"
 #include "study/results.hpp"
 #include "study/slurm.hpp"
 #include "wetdem/version.hpp"
@@ -60,6 +61,13 @@ struct Worker {
   std::string phase = "starting";
   double t = 0, fraction = 0;
   std::chrono::steady_clock::time_point started, last_update;
+  double wall_before = 0;  // wall seconds of its earlier attempts
+  // Its throughput (particle-steps per second) within the current phase of this attempt, from
+  // the status lines: measured from the first line of the phase (rate_t0 at rate_wall0).
+  const RunPlan* plan = nullptr;
+  std::string rate_phase;
+  double rate_t0 = 0, rate = 0;
+  std::chrono::steady_clock::time_point rate_wall0;
 };
 
 class Display {
@@ -157,7 +165,8 @@ int register_study(const StudySpec& spec, const std::vector<RunPlan>& plans, con
     ss << in.rdbuf();
     text = ss.str();
   }
-  cat.upsert_study(spec.name, fs::absolute(spec.file).string(), text, spec.bond_convention.statement());
+  cat.upsert_study(spec.name, fs::absolute(spec.file).string(), text, spec.bond_convention.statement(),
+                   spec.scene_keys);
   int added = 0;
   for (const RunPlan& p : plans) {
     const fs::path rd = run_dir(dir, p.id);
@@ -177,6 +186,7 @@ int register_study(const StudySpec& spec, const std::vector<RunPlan>& plans, con
     r.replica = p.replica;
     r.particles = p.mobile_particles;
     r.estimated_particle_steps = p.estimated_particle_steps;
+    for (const auto& [key, value] : p.scene_values) r.scene[key] = value;
     if (cat.add_run(spec.name, p.index, r)) ++added;
   }
   return added;
@@ -230,6 +240,10 @@ SpawnedRun spawn_run_worker(const std::string& exe, const std::string& dir, cons
 int run_campaign(const CampaignOptions& o) {
   const StudySpec spec = load_study(o.study_file, o.sets);
   const std::vector<RunPlan> plans = enumerate_runs(spec);
+  // Refused (InputError) before anything is written when the runs would record nothing; what
+  // they lack is said even with --quiet.
+  for (const std::string& w : check_recorded_outputs(spec, plans))
+    std::fprintf(stderr, "wetdem: warning: %s\n", w.c_str());
   const std::string dir = o.dir.empty() ? default_study_dir(spec) : o.dir;
   Display display(!o.quiet);
   const int added = register_study(spec, plans, dir);
@@ -255,7 +269,9 @@ int run_campaign(const CampaignOptions& o) {
   sigaction(SIGTERM, &sa, &old_term);
 
   std::set<std::string> in_plan;
-  for (const RunPlan& p : plans) in_plan.insert(p.id);
+  std::map<std::string, const RunPlan*> plan_of;
+  for (const RunPlan& p : plans) in_plan.insert(p.id), plan_of[p.id] = &p;
+  std::map<std::string, std::map<std::string, double>> done_results;  // for the estimate
   std::vector<Worker> workers;
   std::map<std::string, bool> skipped;  // runs held by another manager (not waited for)
   int failed_now = 0;
@@ -289,11 +305,13 @@ int run_campaign(const CampaignOptions& o) {
   // queue is re-read from the catalogue whenever a slot is free.
   // Longest first (by the plan's cost estimate, ties in point order): the campaign does not end
   // on one long run with the other cores idle. The order changes no run's result.
+  // With study.order = "plan", in the study's enumeration (point) order instead.
   auto queue = [&]() {
     std::vector<CatalogueRun> runs = cat.runs(spec.name);
-    std::stable_sort(runs.begin(), runs.end(), [](const CatalogueRun& a, const CatalogueRun& b) {
-      return a.estimated_particle_steps > b.estimated_particle_steps;
-    });
+    if (spec.order == RunOrder::longest_first)
+      std::stable_sort(runs.begin(), runs.end(), [](const CatalogueRun& a, const CatalogueRun& b) {
+        return a.estimated_particle_steps > b.estimated_particle_steps;
+      });
     return runs;
   };
   auto next_run = [&]() -> std::optional<std::pair<CatalogueRun, int>> {
@@ -352,6 +370,8 @@ int run_campaign(const CampaignOptions& o) {
     Worker w;
     w.id = r.id;
     w.lock_fd = lock_fd;
+    w.wall_before = r.wall_seconds;
+    w.plan = plan_of.count(r.id) ? plan_of[r.id] : nullptr;
     const SpawnedRun child = spawn_run_worker(exe, dir, r.id, threads, o.checkpoint_every,
                                               fmt::format("=== attempt {} on {} ===\n", r.attempts + 1, host));
     const pid_t pid = child.pid;
@@ -433,6 +453,19 @@ int run_campaign(const CampaignOptions& o) {
         w.t = std::atof(key_value(line, "t").c_str());
         w.fraction = std::atof(key_value(line, "fraction").c_str());
         progressed = true;
+        // The throughput: simulated time per wall time in this phase, in particle-steps.
+        const auto now = std::chrono::steady_clock::now();
+        if (w.phase != w.rate_phase) {
+          w.rate_phase = w.phase;
+          w.rate_t0 = w.t;
+          w.rate_wall0 = now;
+        } else if (w.plan && w.plan->scene.dt > 0) {
+          const double wall = std::chrono::duration<double>(now - w.rate_wall0).count();
+          const double dt = w.phase == "deposition" && w.plan->scene.cell ? w.plan->scene.cell->deposition_dt
+                                                                          : w.plan->scene.dt;
+          if (wall > 0 && w.t > w.rate_t0)
+            w.rate = static_cast<double>(w.plan->mobile_particles) * (w.t - w.rate_t0) / dt / wall;
+        }
       } else if (line.rfind("checkpoint ", 0) == 0) {
         record("a checkpoint", [&] {
           cat.note_checkpoint(w.id, key_value(line, "phase"), std::atof(key_value(line, "t").c_str()));
@@ -456,7 +489,7 @@ int run_campaign(const CampaignOptions& o) {
     }
     const auto now = std::chrono::steady_clock::now();
     if (progressed && now - w.last_update > std::chrono::seconds(5)) {
-      record("progress", [&] { cat.update_progress(w.id, w.phase, w.t, w.fraction); });
+      record("progress", [&] { cat.update_progress(w.id, w.phase, w.t, w.fraction, w.rate > 0 ? w.rate : -1); });
       w.last_update = now;
     }
   };
@@ -496,19 +529,40 @@ int run_campaign(const CampaignOptions& o) {
         ++q;
       }
     }
-    // The campaign line: done / running / waiting, each running run's phase and progress.
+    // The campaign line: done / running / waiting, each running run's phase, progress and wall
+    // time, and what is left (study/progress.hpp) at this manager's --jobs.
     int done = 0, failed = 0, pending = 0;
-    for (const CatalogueRun& r : cat.runs(spec.name)) {
+    std::vector<RunCost> costs;
+    const auto now = std::chrono::steady_clock::now();
+    for (const CatalogueRun& r : queue()) {
       if (!in_plan.count(r.id)) continue;
       if (r.status == "done") ++done;
       else if (r.status == "failed") ++failed;
       else if (r.status != "running") ++pending;
+      const auto w = std::find_if(workers.begin(), workers.end(), [&](const Worker& x) { return x.id == r.id; });
+      if (r.status == "done" && !done_results.count(r.id)) done_results[r.id] = cat.results(r.id);
+      // "running" without a worker here: another manager's (it holds the lock), else stale.
+      const std::string st = w != workers.end() || (r.status == "running" && run_is_locked(dir, r.id)) ? "running"
+                             : r.status == "running"                                                 ? "interrupted"
+                                                                                                     : r.status;
+      RunCost c = run_cost(r, r.status == "done" ? done_results[r.id] : std::map<std::string, double>{}, st);
+      if (w != workers.end()) {
+        c.threads = threads;
+        c.throughput = w->rate;
+        if (w->phase == "deposition" || w->phase == "shear") c.phase = w->phase, c.t = w->t;
+      }
+      costs.push_back(c);
     }
     std::string line = fmt::format("wetdem study {}: {}/{} done, {} failed, {} waiting, {} running", spec.name,
                                    done, plans.size(), failed, pending, workers.size());
     for (const Worker& w : workers)
-      line += fmt::format("  [{} {} {:.0f}%]", w.id.substr(0, 8), w.phase, 100 * w.fraction);
-    line += fmt::format("  {:.0f} s", std::chrono::duration<double>(std::chrono::steady_clock::now() - t_start).count());
+      line += fmt::format("  [{} {} {:.0f}% {}]", w.id.substr(0, 8), w.phase, 100 * w.fraction,
+                          duration_text(w.wall_before + std::chrono::duration<double>(now - w.started).count()));
+    line += fmt::format("  {}", duration_text(std::chrono::duration<double>(now - t_start).count()));
+    const CampaignEstimate est = estimate_campaign(costs, jobs, threads, kPlanParticleStepsPerCoreSecond);
+    if (est.runs_left > 0)
+      line += fmt::format("; ~{:.3g} core-h left, ends in {} (about {})", est.remaining_core_hours,
+                          duration_text(est.remaining_seconds), utc_minutes(now_seconds() + est.remaining_seconds));
     display.show(line);
   }
   display.clear();

@@ -497,6 +497,9 @@ CollectSummary collect_study(const std::string& dir, const QueueView* queue) {
 int submit_slurm(const SubmitOptions& o) {
   const StudySpec spec = load_study(o.study_file, o.sets);
   const std::vector<RunPlan> plans = enumerate_runs(spec);
+  // Refused (InputError) before anything is written when the runs would record nothing.
+  for (const std::string& w : check_recorded_outputs(spec, plans))
+    std::fprintf(stderr, "wetdem: warning: %s\n", w.c_str());
   const std::string dir =
       fs::absolute(o.dir.empty() ? default_study_dir(spec) : o.dir).lexically_normal().string();
   // #SBATCH lines are split at blanks and Slurm expands % in --output.

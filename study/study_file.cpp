@@ -857,11 +857,24 @@ std::vector<RunPlan> enumerate_runs(const StudySpec& s) {
         throw std::logic_error(
             fmt::format("run id collision: {} names two different scenes", p.id));
       // The same physics twice is a mistake in the study file (Bo 0 and gamma 0, a point that
-      // repeats the product): which one was meant is not for us to guess.
+      // repeats the product, a scene value written twice as 8 and 8.0): which one was meant is not
+      // for us to guess. A run of the product is located at its first scene setting that differs
+      // from the earlier run's (the value that repeats another), a point at its table.
+      const Candidate& first = *made_by[it->second];
+      std::string at = c.at, label = c.origin;
+      if (c.origin == "sweep")
+        for (const SceneSetting* x : c.settings) {
+          const bool same = std::any_of(first.settings.begin(), first.settings.end(), [&](const SceneSetting* y) {
+            return y->key == x->key && y->value == x->value;
+          });
+          if (!same) {
+            at = x->at, label = x->label;
+            break;
+          }
+        }
       throw InputError(fmt::format(
-          "{}: {}: the run ({}) is the same run {} as {} ({}) at {}: remove one of them", c.at,
-          c.origin, describe(p, c.settings), p.id, q.origin, describe(q, made_by[it->second]->settings),
-          made_by[it->second]->at));
+          "{}: {}: the run ({}) is the same run {} as {} ({}) at {}: remove one of them", at, label,
+          describe(p, c.settings), p.id, q.origin, describe(q, first.settings), first.at));
     }
 
     // The scene columns: the resolved value where the canonical form has the key, else the

@@ -1,6 +1,7 @@
 // The SQLite study catalogue (db/catalogue.hpp): runs are added once, attempts and outcomes are
-// recorded, two connections (two managers) see each other's changes, a version 1 catalogue is
-// migrated, and a batch worker's attempts are recorded once however often they are folded in.
+// recorded, two connections (two managers) see each other's changes, version 1 and 2 catalogues
+// are migrated, a batch worker's attempts are recorded once however often they are folded in, and
+// the scene-axis values of runs and the scene columns of studies are kept.
 #include <gtest/gtest.h>
 #include <sqlite3.h>
 #include <unistd.h>
@@ -162,7 +163,7 @@ TEST(Catalogue, Version1IsMigratedInPlace) {
   write_v1_catalogue(db);
   {
     Catalogue cat = Catalogue::open(db.string());
-    EXPECT_EQ(cat.schema_version(), 2);
+    EXPECT_EQ(cat.schema_version(), 3);
     const auto r = cat.run("old");
     ASSERT_TRUE(r);
     EXPECT_EQ(r->status, "done");
@@ -173,10 +174,84 @@ TEST(Catalogue, Version1IsMigratedInPlace) {
     ASSERT_EQ(cat.attempts("old").size(), 1u);
     EXPECT_EQ(cat.attempts("old")[0].worker_attempt, 0);
   }
-  // Opened again: already version 2, nothing to migrate, the data kept.
+  // Opened again: already version 3, nothing to migrate, the data kept.
   Catalogue again = Catalogue::open(db.string());
-  EXPECT_EQ(again.schema_version(), 2);
+  EXPECT_EQ(again.schema_version(), 3);
   EXPECT_EQ(again.runs("s").at(0).slurm_job, "77_3");
+}
+
+// A version 2 catalogue (before scene axes): migrated in place; its runs have no scene values and
+// its studies no scene columns, and both can be added afterwards.
+TEST(Catalogue, Version2IsMigratedInPlace) {
+  const fs::path db = temp_db("v2.sqlite");
+  write_v1_catalogue(db);
+  {
+    sqlite3* h = nullptr;
+    ASSERT_EQ(sqlite3_open(db.c_str(), &h), SQLITE_OK);
+    const char* to_v2 =
+        "ALTER TABLE runs ADD COLUMN slurm_job TEXT; ALTER TABLE attempts ADD COLUMN slurm_job TEXT;"
+        "ALTER TABLE attempts ADD COLUMN worker_attempt INTEGER;"
+        "UPDATE meta SET value = '2' WHERE key = 'schema_version';";
+    ASSERT_EQ(sqlite3_exec(h, to_v2, nullptr, nullptr, nullptr), SQLITE_OK);
+    sqlite3_close(h);
+  }
+  Catalogue cat = Catalogue::open(db.string());
+  EXPECT_EQ(cat.schema_version(), 3);
+  const auto old = cat.runs("s");
+  ASSERT_EQ(old.size(), 1u);
+  EXPECT_TRUE(old[0].scene.empty());
+  EXPECT_EQ(old[0].throughput, 0.0);
+  EXPECT_EQ(old[0].status, "done");
+  EXPECT_TRUE(cat.study("s")->scene_keys.empty());
+  cat.upsert_study("s", "s.toml", "", "", {"cell.size_dp"});
+  CatalogueRun r = run_of("new", 1.0);
+  r.scene["cell.size_dp"] = "[10, 41, 25]";
+  EXPECT_TRUE(cat.add_run("s", 1, r));
+  EXPECT_EQ(cat.study("s")->scene_keys, (std::vector<std::string>{"cell.size_dp"}));
+  EXPECT_EQ(cat.run("new")->scene.at("cell.size_dp"), "[10, 41, 25]");
+}
+
+// The values of the swept scene keys per run, the studies' scene columns in order, the throughput
+// of a running attempt.
+TEST(Catalogue, SceneValuesColumnsAndThroughput) {
+  const fs::path db = temp_db("scene.sqlite");
+  Catalogue cat = Catalogue::open(db.string());
+  cat.upsert_study("s", "s.toml", "", "", {"cell.size_dp", "cell.fill_height_dp"});
+  CatalogueRun a = run_of("aaaa", 0), b = run_of("bbbb", 0);
+  a.scene = {{"cell.size_dp", "[10, 24, 12]"}, {"cell.fill_height_dp", "8"}};
+  b.scene = {{"cell.size_dp", "[10, 41, 25]"}, {"cell.fill_height_dp", "20"}};
+  cat.add_run("s", 0, a);
+  cat.add_run("s", 1, b);
+  // A second study lists run b with a key of its own: the run has both, each study its columns.
+  cat.upsert_study("t", "t.toml", "", "", {"cell.walls"});
+  CatalogueRun b2 = run_of("bbbb", 0);
+  b2.scene = {{"cell.walls", "rough"}};
+  EXPECT_FALSE(cat.add_run("t", 0, b2));
+  EXPECT_EQ(cat.study("s")->scene_keys, (std::vector<std::string>{"cell.size_dp", "cell.fill_height_dp"}));
+  EXPECT_EQ(cat.study("t")->scene_keys, (std::vector<std::string>{"cell.walls"}));
+  const auto runs = cat.runs("s");
+  ASSERT_EQ(runs.size(), 2u);
+  EXPECT_EQ(runs[0].scene, a.scene);
+  EXPECT_EQ(runs[1].scene.at("cell.size_dp"), "[10, 41, 25]");
+  EXPECT_EQ(runs[1].scene.at("cell.walls"), "rough");
+  EXPECT_EQ(cat.runs().at(0).scene, a.scene);  // all runs, ordered by id
+  EXPECT_EQ(cat.runs("t").at(0).scene.size(), 3u);
+  // Registering the study again changes nothing.
+  cat.upsert_study("s", "s.toml", "", "", {"cell.size_dp", "cell.fill_height_dp"});
+  EXPECT_FALSE(cat.add_run("s", 0, a));
+  EXPECT_EQ(cat.run("aaaa")->scene, a.scene);
+
+  // Throughput: recorded with the progress, kept when not given, cleared by a new attempt.
+  const auto n = cat.begin_attempt("aaaa", "h", 1, 1, -1, "v", "c");
+  EXPECT_EQ(cat.run("aaaa")->throughput, 0.0);
+  cat.update_progress("aaaa", "shear", 0.1, 0.2, 4.5e6);
+  EXPECT_EQ(cat.run("aaaa")->throughput, 4.5e6);
+  cat.update_progress("aaaa", "shear", 0.2, 0.4);
+  EXPECT_EQ(cat.run("aaaa")->throughput, 4.5e6);
+  cat.mark_stale("aaaa", "killed");
+  cat.begin_attempt("aaaa", "h", 2, 1, 0.1, "v", "c");
+  EXPECT_EQ(cat.run("aaaa")->throughput, 0.0);
+  (void)n;
 }
 
 TEST(Catalogue, NewerVersionIsRefused) {

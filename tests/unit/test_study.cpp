@@ -501,6 +501,278 @@ bond = [1]
   EXPECT_NEAR(runs[0].gamma, 4.0 * 2000 * 1e-6 * 10 / 9.0, 1e-15);
 }
 
+// Scene axes: a [sweep.scene] key is one axis of the product and a [[sweep.linked]] table one
+// axis whose members vary together; the axes are outermost, in file order, then bond/gamma, rho_p,
+// v_shear, replicas. Each value reaches the scene (and so the id) as an override after study.set.
+TEST(Study, SceneAxesProductOrderAndColumns) {
+  StudyFile f(R"([study]
+name = "axes"
+base = "{base}"
+set = ["simulation.duration=0.1", "cell.walls=rough"]
+[sweep]
+gamma = [0, 0.08]
+[sweep.scene]
+"cell.walls" = ["rough", "flat"]
+[[sweep.linked]]
+cell.size_dp = [[10, 12, 12], [10, 16, 14]]
+"cell.fill_height_dp" = [8, 6.5]
+)");
+  const StudySpec s = load_study(f.path());
+  ASSERT_EQ(s.axes.size(), 2u);
+  EXPECT_EQ(s.axes[0].name, "sweep.scene.cell.walls");
+  EXPECT_EQ(s.axes[1].name, "sweep.linked[0]");
+  EXPECT_EQ(s.scene_keys,
+            (std::vector<std::string>{"cell.walls", "cell.size_dp", "cell.fill_height_dp"}));
+  const auto runs = enumerate_runs(s);
+  ASSERT_EQ(runs.size(), 8u);  // 2 walls x 2 cells x 2 gamma
+  std::set<std::string> ids;
+  for (std::size_t k = 0; k < runs.size(); ++k) {
+    const RunPlan& r = runs[k];
+    const bool flat = k >= 4, big = (k / 2) % 2 == 1;
+    EXPECT_EQ(r.gamma, k % 2 ? 0.08 : 0.0) << k;
+    EXPECT_EQ(r.scene.cell->rough_walls, !flat) << k;
+    EXPECT_EQ(r.scene.cell->size_dp[1], big ? 16.0 : 12.0) << k;
+    EXPECT_EQ(r.scene.cell->size_dp[2], big ? 14.0 : 12.0) << k;
+    EXPECT_EQ(r.scene.cell->fill_height_dp, big ? 6.5 : 8.0) << k;
+    EXPECT_EQ(r.id, run_id(r.scene));
+    ids.insert(r.id);
+    // Columns: the resolved values, as the canonical form writes them.
+    ASSERT_EQ(r.scene_values.size(), 3u);
+    EXPECT_EQ(r.scene_values[0], (std::pair<std::string, std::string>{"cell.walls", flat ? "flat" : "rough"}));
+    EXPECT_EQ(r.scene_values[1].second, big ? "[10, 16, 14]" : "[10, 12, 12]");
+    EXPECT_EQ(r.scene_values[2].second, big ? "6.5" : "8");
+  }
+  EXPECT_EQ(ids.size(), runs.size());
+  // The overrides: study.set, the scene settings in axis order, then the sweep's.
+  const RunPlan& r = runs[7];
+  ASSERT_GE(r.overrides.size(), 5u);
+  EXPECT_EQ(std::vector<std::string>(r.overrides.begin(), r.overrides.begin() + 5),
+            (std::vector<std::string>{"simulation.duration=0.1", "cell.walls=rough", "cell.walls=\"flat\"",
+                                      "cell.size_dp=[10, 16, 14]", "cell.fill_height_dp=6.5"}));
+  EXPECT_EQ(canonical_scene(load_scene(ci_scene(), r.overrides)), r.canonical);
+}
+
+// A study without scene axes enumerates exactly as before they existed (its catalogue resumes),
+// and an axis whose only value is the base's makes the same runs: the id is the scene's.
+TEST(Study, SceneAxesKeepTheIdsOfStudiesWithoutThem) {
+  const std::string body = R"([study]
+name = "ids"
+base = "{base}"
+set = ["simulation.duration=0.1"]
+[sweep]
+bond = [0, 8.564]
+v_shear = [0.016, 0.16]
+)";
+  StudyFile plain(body), empty(body + "[sweep.scene]\n"),
+      same(body + "[sweep.scene]\n\"cell.walls\" = [\"rough\"]\n");
+  const auto a = enumerate_runs(load_study(plain.path()));
+  const auto b = enumerate_runs(load_study(empty.path()));
+  const auto c = enumerate_runs(load_study(same.path()));
+  ASSERT_EQ(a.size(), 4u);
+  ASSERT_EQ(b.size(), a.size());
+  ASSERT_EQ(c.size(), a.size());
+  for (std::size_t k = 0; k < a.size(); ++k) {
+    EXPECT_EQ(a[k].id, b[k].id);
+    EXPECT_EQ(a[k].overrides, b[k].overrides);
+    EXPECT_EQ(a[k].id, c[k].id);
+    EXPECT_TRUE(a[k].scene_values.empty());
+  }
+  // The overrides of a study without axes, as the catalogues of earlier versions recorded them.
+  EXPECT_EQ(a[3].overrides.front(), "simulation.duration=0.1");
+  EXPECT_EQ(a[3].overrides[1], fmt::format("material.beads.surface_tension={}", a[3].gamma));
+}
+
+// Sweep quantities linked with scene keys: V with the shear time (the same wall displacement),
+// replicas per cell. The damping still follows V.
+TEST(Study, LinkedSpeedDurationAndReplicas) {
+  StudyFile f(R"([study]
+name = "linked"
+base = "{base}"
+[sweep]
+gamma = [0.16]
+[[sweep.linked]]
+"cell.size_dp" = [[10, 12, 12], [10, 16, 12]]
+replicas = [2, 1]
+[[sweep.linked]]
+v_shear = [0.016, 0.16]
+"simulation.duration" = [0.2, 0.02]
+)");
+  const StudySpec s = load_study(f.path());
+  EXPECT_TRUE(s.v_shear.empty());  // linked: not a [sweep] axis
+  const auto runs = enumerate_runs(s);
+  ASSERT_EQ(runs.size(), 6u);  // (2 + 1) replicas x 2 speeds
+  const double v[] = {0.016, 0.016, 0.16, 0.16, 0.016, 0.16};
+  const int replica[] = {0, 1, 0, 1, 0, 0};
+  const double ly[] = {12, 12, 12, 12, 16, 16};
+  for (std::size_t k = 0; k < runs.size(); ++k) {
+    EXPECT_EQ(runs[k].v_shear, v[k]) << k;
+    EXPECT_EQ(runs[k].scene.cell->v_shear, v[k]) << k;
+    EXPECT_EQ(runs[k].scene.duration, v[k] == 0.016 ? 0.2 : 0.02) << k;
+    EXPECT_EQ(runs[k].replica, replica[k]) << k;
+    EXPECT_EQ(runs[k].seed, 1u + static_cast<unsigned>(replica[k])) << k;
+    EXPECT_EQ(runs[k].scene.cell->size_dp[1], ly[k]) << k;
+    // PHYSICS.md §2: A_n V^(1/5) as in the base scene (5e-6 s at 0.016 m/s).
+    EXPECT_NEAR(runs[k].damping_an * std::pow(v[k], 0.2), 5e-6 * std::pow(0.016, 0.2), 1e-18) << k;
+  }
+}
+
+// An explicit point with scene settings of its own; its key is a column of every run (the product
+// shows the base's value there).
+TEST(Study, PointWithSceneSettings) {
+  StudyFile f(R"([study]
+name = "point"
+base = "{base}"
+[sweep]
+gamma = [0]
+[[sweep.point]]
+gamma = 0
+set = ["cell.size_dp = [10, 16, 12]", "cell.walls=flat"]
+)");
+  const StudySpec s = load_study(f.path());
+  EXPECT_EQ(s.scene_keys, (std::vector<std::string>{"cell.size_dp", "cell.walls"}));
+  const auto runs = enumerate_runs(s);
+  ASSERT_EQ(runs.size(), 2u);
+  EXPECT_EQ(runs[0].scene_values[0].second, "[10, 12, 12]");  // the base's (configs/ci.toml)
+  EXPECT_EQ(runs[0].scene_values[1].second, "rough");          // the default
+  EXPECT_EQ(runs[1].scene_values[0].second, "[10, 16, 12]");
+  EXPECT_EQ(runs[1].scene_values[1].second, "flat");
+  EXPECT_EQ(runs[1].scene.cell->size_dp[1], 16.0);
+  EXPECT_FALSE(runs[1].scene.cell->rough_walls);
+  EXPECT_NE(runs[0].id, runs[1].id);
+}
+
+// Scene axes' bad input: one line at the value or key, the scene reader's message after the study
+// key; the same run twice at the value that repeats another.
+TEST(Study, SceneAxesBadInput) {
+  auto error = [](const std::string& sweep) {
+    StudyFile f("[study]\nname = \"x\"\nbase = \"{base}\"\n[sweep]\ngamma = [0, 0.08]\n" + sweep);
+    std::string e;
+    try {
+      enumerate_runs(load_study(f.path()));
+      e = "no error";
+    } catch (const InputError& x) {
+      e = x.what();
+    }
+    for (auto at = e.find(f.path()); at != std::string::npos; at = e.find(f.path()))
+      e.replace(at, f.path().size(), "study.toml");
+    return e;
+  };
+  EXPECT_EQ(error("[sweep.scene]\n\"cell.size_db\" = [[10, 12, 12]]\n"),
+            "study.toml:7:19: sweep.scene.cell.size_db[0]: --set cell.size_db=[10, 12, 12]: unknown "
+            "key 'size_db' in [cell] (did you mean 'size_dp'?)");
+  EXPECT_EQ(error("[sweep.scene]\n\"cell.size_dp\" = [[10, 12, 12], [10, 12, -3]]\n"),
+            "study.toml:7:33: sweep.scene.cell.size_dp[1]: --set cell.size_dp=[10, 12, -3]: "
+            "cell.size_dp[2]: expected a number > 0, got -3");
+  EXPECT_EQ(error("[sweep.scene]\n\"cell.fill_height_dp\" = [8, 8.0]\n"),
+            "study.toml:7:29: sweep.scene.cell.fill_height_dp[1]: the run (Bo = 0, gamma = 0 N/m, "
+            "rho_p = 2000 kg/m^3, v_shear = 0.016 m/s, replica 0, cell.fill_height_dp = 8.0) is the "
+            "same run " +
+                enumerate_runs(load_study(StudyFile("[study]\nname = \"x\"\nbase = \"{base}\"\n[sweep]\ngamma = [0]\n").path()))[0].id +
+                " as sweep (Bo = 0, gamma = 0 N/m, rho_p = 2000 kg/m^3, v_shear = 0.016 m/s, "
+                "replica 0, cell.fill_height_dp = 8) at study.toml:4:1: remove one of them");
+  EXPECT_EQ(error("[sweep.scene]\n\"cell.walls\" = [\"rough\", \"rough\"]\n"),
+            "study.toml:7:26: sweep.scene.cell.walls[1]: expected distinct values, got \"rough\" again "
+            "(first as [0]): the sweep would make the same runs twice");
+  EXPECT_EQ(error("[sweep.scene]\n\"cell.walls\" = \"rough\"\n"),
+            "study.toml:7:16: sweep.scene.cell.walls: expected a non-empty array of values, one for "
+            "each run of the axis, got a string");
+  EXPECT_EQ(error("[sweep.scene]\nwalls = [\"flat\"]\n"),
+            "study.toml:7:1: sweep.scene.walls: expected a scene key TABLE.KEY (as for --set, e.g. "
+            "\"cell.size_dp\"), got 'walls'");
+  EXPECT_EQ(error("[sweep.scene]\n\"cell.v_shear\" = [0.1]\n"),
+            "study.toml:7:1: sweep.scene.cell.v_shear: cell.v_shear cannot be swept here: the shear "
+            "speed is v_shear: give it in [sweep] or [[sweep.linked]]");
+  EXPECT_EQ(error("[sweep.scene]\n\"material.beads.density\" = [850]\n"),
+            "study.toml:7:1: sweep.scene.material.beads.density: material.beads.density cannot be "
+            "swept here: the swept material's density is rho_p: give it as rho_p");
+  EXPECT_EQ(error("[[sweep.linked]]\n\"cell.size_dp\" = [[10, 12, 12], [10, 16, 12]]\n"
+                  "\"cell.fill_height_dp\" = [8]\n"),
+            "study.toml:8:25: sweep.linked[0].cell.fill_height_dp: expected 2 values, as many as "
+            "cell.size_dp has (the keys of a [[sweep.linked]] table vary together), got 1");
+  EXPECT_EQ(error("[sweep.scene]\n\"cell.walls\" = [\"flat\"]\n[[sweep.linked]]\ncell.walls = [\"rough\"]\n"),
+            "study.toml:9:6: sweep.linked[0].cell.walls: cell.walls is swept twice: also by "
+            "[sweep.scene] at study.toml:7:1");
+  EXPECT_EQ(error("[[sweep.linked]]\ngamma = [0.16]\n"),
+            "study.toml:7:1: sweep.linked[0].gamma: gamma is swept twice: also by [sweep] at "
+            "study.toml:5:9");
+  EXPECT_EQ(error("[[sweep.linked]]\nv_sheer = [0.1]\n"),
+            "study.toml:7:1: sweep.linked[0].v_sheer: expected bond, gamma, rho_p, v_shear, replicas "
+            "or a scene key TABLE.KEY (as for --set, e.g. \"cell.size_dp\"), got 'v_sheer' (did you "
+            "mean 'v_shear'?)");
+  EXPECT_EQ(error("[[sweep.linked]]\nreplicas = [2, 0]\n\"cell.walls\" = [\"rough\", \"flat\"]\n"),
+            "study.toml:7:16: sweep.linked[0].replicas[1]: expected an integer in [1, 10000], got 0");
+  // A combination the scene refuses, found in the base file: located at the run's first setting.
+  const std::string combined = error("[sweep.scene]\n\"cell.size_dp\" = [[10, 12, 6]]\n");
+  EXPECT_EQ(combined.find("study.toml:7:19: sweep.scene.cell.size_dp[0]: the run (Bo = 0, gamma = 0 N/m, "
+                          "rho_p = 2000 kg/m^3, v_shear = 0.016 m/s, replica 0, cell.size_dp = [10, 12, "
+                          "6]) does not resolve: " +
+                          ci_scene() + ":"),
+            0u)
+      << combined;
+  EXPECT_NE(combined.find("cell.fill_height_dp: expected a fill height <= the box height size_dp[2] = 6, got 8"),
+            std::string::npos)
+      << combined;
+  // Points.
+  EXPECT_EQ(error("[[sweep.point]]\ngamma = 0.08\nset = [\"cell.walls=rougher\"]\n"),
+            "study.toml:8:8: sweep.point[0].set[0]: --set cell.walls=\"rougher\": cell.walls: "
+            "expected \"rough\" or \"flat\", got \"rougher\"");
+  EXPECT_EQ(error("[[sweep.point]]\ngamma = 0.08\nset = [\"walls\"]\n"),
+            "study.toml:8:8: sweep.point[0].set[0]: expected a scene override \"PATH=VALUE\", e.g. "
+            "\"cell.size_dp=[10, 41, 25]\", got \"walls\"");
+  EXPECT_EQ(error("[[sweep.point]]\ngamma = 0.08\nset = [\"cell.seed=3\"]\n"),
+            "study.toml:8:8: sweep.point[0].set[0]: cell.seed cannot be set here: the seeds are the "
+            "base seed + the replica: give replicas");
+  EXPECT_EQ(error("[[sweep.point]]\ngamma = 0.08\nset = [\"cell.walls=flat\", \"cell .walls=rough\"]\n"),
+            "study.toml:8:27: sweep.point[0].set[1]: cell.walls is set twice in this point (also at "
+            "study.toml:8:8)");
+  // A point that repeats a run of the product: at the point's table.
+  const std::string dup = error("[[sweep.point]]\ngamma = 0.08\nset = [\"cell.walls=rough\"]\n");
+  EXPECT_EQ(dup.find("study.toml:6:1: sweep.point[0]: the run (Bo = "), 0u) << dup;
+  EXPECT_NE(dup.find("cell.walls = \"rough\") is the same run"), std::string::npos) << dup;
+}
+
+// What the runs record: refused when they record neither series nor fields, a warning naming
+// what the report will lack when one is missing, nothing when both are there.
+TEST(Study, RecordedOutputsAreChecked) {
+  auto check = [](const std::string& set) {
+    StudyFile f("[study]\nname = \"x\"\nbase = \"{base}\"\nset = [" + set + "]\n[sweep]\ngamma = [0]\n");
+    const StudySpec s = load_study(f.path());
+    std::vector<std::string> out = check_recorded_outputs(s, enumerate_runs(s));
+    for (std::string& w : out)
+      if (w.find(f.path()) == 0) w.replace(0, f.path().size(), "study.toml");
+    return out;
+  };
+  // configs/ci.toml has [output.series] and no [output.fields].
+  EXPECT_EQ(check(""), (std::vector<std::string>{
+                           "study.toml: the runs have no [output.fields]: the report will have no "
+                           "band phi, Bo_loc, fields or Bo_c fit for them"}));
+  EXPECT_TRUE(check("\"output.fields.every=0.01\", \"output.fields.window=[0.5, 1]\"").empty());
+  StudyFile f(R"([study]
+name = "x"
+base = "{base}"
+[sweep]
+gamma = [0]
+[sweep.scene]
+"output.series.every" = [0.01, 0.02]
+[[sweep.point]]
+gamma = 0.08
+set = ["output.series.every=0.5"]
+)");
+  const StudySpec s = load_study(f.path());
+  std::vector<RunPlan> runs = enumerate_runs(s);
+  runs[1].scene.series.reset();  // as if it did not record them
+  try {
+    check_recorded_outputs(s, runs);
+    FAIL() << "no error";
+  } catch (const InputError& e) {
+    EXPECT_EQ(std::string(e.what()),
+              f.path() + ":1:1: study: 1 of 3 runs record nothing the analysis uses: run " + runs[1].id +
+                  " (sweep) has no [output.series] (A/A0, the surface) and no [output.fields] (band phi, "
+                  "Bo_loc, the Bo_c fit); add them to the base scene " + ci_scene() +
+                  " or to study.set (configs/README.md)");
+  }
+}
+
 // The manager stores scene.text as the run's scene.toml; the worker must resolve the same scene.
 TEST(Canonical, RoundTripThroughTheSceneText) {
   StudyFile f(R"([study]
@@ -620,6 +892,14 @@ TEST(Study, ShippedStudies) {
   EXPECT_EQ(slow.gamma.size(), 6u);
   ASSERT_EQ(slow.points.size(), 1u);
   EXPECT_NEAR(slow.bond_convention.bond(*slow.points[0].gamma, slow.points[0].rho_p), 17.63, 0.005);
+  // Every shipped campaign records what its report needs: A/A0 (series) and the fields, in every
+  // run (bond_collapse and paper_slow: their cells take seconds each to build, so their base
+  // scenes are checked; the study files add no outputs of their own).
+  for (const char* study : {"ci", "demo", "bond_collapse", "paper_slow", "cell_size"}) {
+    const StudySpec st = load_study((source_dir() / "configs/studies" / (std::string(study) + ".toml")).string());
+    EXPECT_TRUE(st.base_scene.series.has_value()) << study;
+    EXPECT_TRUE(st.base_scene.fields.has_value()) << study;
+  }
 }
 
 }  // namespace
