@@ -143,7 +143,7 @@ RunData load_run(const std::string& dir, const CatalogueRun& r, const Catalogue&
         d.has_series = !d.t.empty();
       }
     }
-    for (int k = 0; has(fmt::format("/fields/{}/phi", k)); ++k) d.window = k;
+    d.window = last_field_window(d.file);  // study/results.hpp: a stopped run's last sampled one
     if (d.window >= 0) {
       const std::string p = fmt::format("/fields/{}", d.window);
       std::size_t cols = 0;
@@ -818,8 +818,17 @@ ReportOutcome write_study_report(const ReportOptions& o) {
 
   // --- the run table ----------------------------------------------------------------------------
   h2("runs", "Runs");
+  // The swept scene keys of the studies (their scene columns), a column each after V.
+  std::vector<std::string> scene_keys;
+  for (const std::string& st : studies) {
+    const std::vector<std::string> own = cat.study(st)->scene_keys;
+    for (const std::string& k : own)
+      if (std::find(scene_keys.begin(), scene_keys.end(), k) == scene_keys.end()) scene_keys.push_back(k);
+  }
+  std::string scene_th;
+  for (const std::string& k : scene_keys) scene_th += fmt::format("<th><code>{}</code></th>", html_escape(k));
   body +=
-      "<table><tr><th>id</th><th>Bo</th><th>γ (N/m)</th><th>ρp (kg/m³)</th><th>V (m/s)</th>"
+      "<table><tr><th>id</th><th>Bo</th><th>γ (N/m)</th><th>ρp (kg/m³)</th><th>V (m/s)</th>" + scene_th +
       "<th>status</th><th>simulated shear time (s)</th><th>wall time "
       "(s)</th><th>particle-steps/s</th>"
       "<th>A/A0 stationary</th><th>band φ</th><th>data</th></tr>\n";
@@ -839,11 +848,16 @@ ReportOutcome write_study_report(const ReportOptions& o) {
     flag("snapshots", !d.snapshots.empty());
     std::string status = html_escape(d.run.status);
     if (!d.run.failure.empty()) status += ": " + html_escape(d.run.failure);
+    std::string scene_td;
+    for (const std::string& k : scene_keys) {
+      const auto it = d.run.scene.find(k);
+      scene_td += fmt::format("<td>{}</td>", it == d.run.scene.end() ? "—" : html_escape(it->second));
+    }
     body += fmt::format(
-        "<tr><td><code>{}</code></td><td>{:.4g}</td><td>{:g}</td><td>{:g}</td><td>{:g}</td><td "
+        "<tr><td><code>{}</code></td><td>{:.4g}</td><td>{:g}</td><td>{:g}</td><td>{:g}</td>{}<td "
         "class=\"{}\">{}</td><td>{}</td><td>{}</td><td>{}</td><td>{}</td><td>{}</td><td>{}</td></"
         "tr>\n",
-        html_escape(d.run.id), d.run.bond, d.run.gamma, d.run.rho_p, d.run.v_shear,
+        html_escape(d.run.id), d.run.bond, d.run.gamma, d.run.rho_p, d.run.v_shear, scene_td,
         d.done() ? "pass" : "missing", status, num(shear_time), num(wall, 3),
         num(res("particle_steps_per_second"), 3), num(res("A_over_A0_stationary"), 5),
         num(res("band_phi"), 4), d.done() ? have : "—");

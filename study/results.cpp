@@ -26,6 +26,23 @@ std::optional<double> attribute(const std::string& file, const std::string& obje
 
 }  // namespace
 
+int last_field_window(const std::string& file) {
+  const std::vector<std::string> datasets = list_datasets(file);
+  auto has = [&](const std::string& d) { return std::binary_search(datasets.begin(), datasets.end(), d); };
+  const double shear_time = attribute(file, "/stats", "simulated_shear_time").value_or(std::nan(""));
+  int last = -1, last_sampled = -1, last_complete = -1;
+  for (int k = 0; has(fmt::format("/fields/{}/phi", k)); ++k) {
+    const std::string p = fmt::format("/fields/{}", k);
+    last = k;
+    if (attribute(file, p, "samples").value_or(1) <= 0) continue;
+    last_sampled = k;
+    // Complete: the run reached its end (a run stopped by stop_when_stationary may not).
+    const auto t1 = attribute(file, p, "t1");
+    if (!t1 || !std::isfinite(shear_time) || *t1 <= shear_time * (1 + 1e-12) + 1e-12) last_complete = k;
+  }
+  return last_complete >= 0 ? last_complete : last_sampled >= 0 ? last_sampled : last;
+}
+
 std::map<std::string, double> read_run_results(const std::string& file) {
   verify_run_file(file);  // a truncated or damaged file is an error, not a source of numbers
   std::map<std::string, double> r;
@@ -65,9 +82,8 @@ std::map<std::string, double> read_run_results(const std::string& file) {
     }
   }
 
-  // The last field window: the highest k with /fields/k/phi.
-  int last = -1;
-  for (int k = 0; has(fmt::format("/fields/{}/phi", k)); ++k) last = k;
+  // The field window of the results (last_field_window).
+  const int last = last_field_window(file);
   if (last >= 0) {
     const std::string p = fmt::format("/fields/{}", last);
     std::size_t cols = 0;

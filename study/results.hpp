@@ -6,8 +6,9 @@
 //   A_over_A0_stationary   mean A/A0 over the samples of the last quarter of the shear time
 //                          (the run's stationary value once it has plateaued)
 //   A_over_A0_stationary_se  its standard error from 5 block means (NaN with one sample)
-//   band_phi               mean φ of the shear-band cells of the last field window (cells with a
-//                          finite φ only; absent without [output.fields])
+//   band_phi               mean φ of the shear-band cells of the results' field window
+//                          (last_field_window; cells with a finite φ only; absent without
+//                          [output.fields])
 //   band_cells             number of those cells
 //   band_bo_local          mean local Bond number of the band cells with a finite Bo_loc
 //   shear_time, steps_run, wall_seconds, particle_steps_per_second, mobile_particles
@@ -22,5 +23,10 @@
 namespace wetdem {
 
 std::map<std::string, double> read_run_results(const std::string& run_file);
+
+// The field window the results and the report use: the last one the run completed (its t1 within
+// the simulated shear time), else the last one with samples (a run that stop_when_stationary ended
+// inside it), else the last one; -1 without /fields.
+int last_field_window(const std::string& run_file);
 
 }  // namespace wetdem

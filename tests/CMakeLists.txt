@@ -20,6 +20,7 @@ add_executable(wetdem_unit_tests
   unit/test_plot.cpp
   unit/test_report.cpp
   unit/test_study.cpp
+  unit/test_progress.cpp
   unit/test_slurm.cpp
   unit/test_analysis.cpp
   unit/test_accuracy.cpp

@@ -15,6 +15,7 @@
 #include "db/catalogue.hpp"
 #include "db/run_file.hpp"
 #include "reports/report.hpp"
+#include "study/results.hpp"
 
 namespace fs = std::filesystem;
 
@@ -155,6 +156,54 @@ TEST(Report, UnknownStudyOrDirectoryThrows) {
               std::string::npos)
         << e.what();
   }
+}
+
+// A study with scene axes: each swept scene key is a column of the run table, after V.
+TEST(Report, SceneColumnsInTheRunTable) {
+  const StudyDir d({{"smallcell0000000", 0, 0, 2000, 0.016, 0.0, {0, 0.60, 0, 0.61, 0, 0.59}},
+                    {"largecell0000000", 0, 0, 2000, 0.016, 0.0, {0, 0.60, 0, 0.61, 0, 0.59}}});
+  {
+    Catalogue cat = Catalogue::open((d.dir() / "catalogue.sqlite").string());
+    cat.upsert_study("fake", "/studies/fake.toml", "[study]\n", "Bo = 9 gamma / ...",
+                     {"cell.size_dp", "cell.walls"});
+    for (auto [id, size] : {std::pair{"smallcell0000000", "[10, 24, 12]"}, std::pair{"largecell0000000", "[10, 41, 25]"}}) {
+      CatalogueRun r = *cat.run(id);
+      r.scene = {{"cell.size_dp", size}, {"cell.walls", "rough"}};
+      cat.add_run("fake", 0, r);  // known: only its scene values are added
+    }
+  }
+  d.report();
+  const std::string h = d.html();
+  EXPECT_NE(h.find("<th>V (m/s)</th><th><code>cell.size_dp</code></th><th><code>cell.walls</code></th><th>status</th>"),
+            std::string::npos);
+  EXPECT_NE(h.find("<td>0.016</td><td>[10, 24, 12]</td><td>rough</td>"), std::string::npos);
+  EXPECT_NE(h.find("<td>0.016</td><td>[10, 41, 25]</td><td>rough</td>"), std::string::npos);
+}
+
+// The field window of the results and the report: the last complete one, else the last with
+// samples (a run stopped by stop_when_stationary inside it), else the last.
+TEST(Report, FieldWindowOfAStoppedRun) {
+  const fs::path dir = fs::temp_directory_path() / fmt::format("wetdem_test_window_{}", ::getpid());
+  fs::create_directories(dir);
+  auto file = [&](double shear_time, std::vector<std::pair<double, std::int64_t>> windows) {
+    const std::string path = (dir / "run.h5").string();
+    fs::remove(path);
+    RunFile rf = RunFile::create(path);
+    rf.set_attribute("/stats", "simulated_shear_time", shear_time);
+    for (std::size_t k = 0; k < windows.size(); ++k) {
+      const std::string p = fmt::format("/fields/{}", k);
+      rf.write_table(p + "/phi", {0.6}, 1, {});
+      rf.set_attribute(p, "t1", windows[k].first);
+      rf.set_attribute(p, "samples", windows[k].second);
+    }
+    rf.commit();
+    return last_field_window(path);
+  };
+  EXPECT_EQ(file(2.0, {{1.0, 10}, {2.0, 10}}), 1);  // ran to the end: the last
+  EXPECT_EQ(file(1.5, {{1.0, 10}, {2.0, 5}}), 0);   // stopped inside the second: the first, complete
+  EXPECT_EQ(file(0.7, {{1.0, 4}, {2.0, 0}}), 0);    // stopped inside the first: the one sampled
+  EXPECT_EQ(file(0.2, {{1.0, 0}, {2.0, 0}}), 1);    // nothing sampled: the last, as before
+  fs::remove_all(dir);
 }
 
 TEST(Report, CatalogueStudyRecord) {
