@@ -124,6 +124,15 @@ material = "beads"
 [cell.deposition]
 max_duration = 0.001
 EOF
+# The same cell recording nothing: a study on it is refused at plan time.
+cp cell.toml bare.toml
+cat >>cell.toml <<'EOF'
+[output.series]
+every = 0.0005
+[output.fields]
+every = 0.0005
+window = [0.0005, 0.001]
+EOF
 cat >study.toml <<'EOF'
 [study]
 name = "bad"
@@ -132,8 +141,9 @@ base = "cell.toml"
 gamma = [0, 0.02]
 rho_p = [2000]
 EOF
+sed 's/base = "cell.toml"/base = "bare.toml"/' study.toml >bare_study.toml
 mkdir inputs
-mv drop.toml cell.toml study.toml inputs/
+mv drop.toml cell.toml bare.toml study.toml bare_study.toml inputs/
 cd inputs
 # The study directory of the valid study, registered without running anything.
 "$WETDEM" study submit study.toml --backend slurm --dir sd --dry-run >/dev/null 2>&1 ||
@@ -290,6 +300,37 @@ set = ["simulation.durtion=2"]' \
 study "study: a run that does not resolve" "rho_p = [2000]" "rho_p = [2000]
 v_shear = [1e300]" \
   "wetdem: s.toml:4:1: sweep: the run (Bo = 0, gamma = 0 N/m, rho_p = 2000 kg/m^3, v_shear = 1e+300 m/s, replica 0) does not resolve: cell.toml:1:1: simulation.dt: no stable time step: the stability bound is 0 s (t_c,min/50 at 1e+300 m/s); a size, density, modulus or speed is out of range"
+# Scene axes: the value's line and column, the study key, then the scene reader's message.
+study "study: a scene axis over an unknown key" "rho_p = [2000]" "rho_p = [2000]
+[sweep.scene]
+\"cell.size_db\" = [[10, 12, 12]]" \
+  "wetdem: s.toml:8:19: sweep.scene.cell.size_db[0]: --set cell.size_db=[10, 12, 12]: unknown key 'size_db' in [cell] (did you mean 'size_dp'?)"
+study "study: a bad value of a scene axis" "rho_p = [2000]" "rho_p = [2000]
+[sweep.scene]
+\"cell.size_dp\" = [[10, 12, 12], [10, 0, 12]]" \
+  "wetdem: s.toml:8:33: sweep.scene.cell.size_dp[1]: --set cell.size_dp=[10, 0, 12]: cell.size_dp[1]: expected a number > 0, got 0"
+study "study: linked keys of different lengths" "rho_p = [2000]" "rho_p = [2000]
+[[sweep.linked]]
+\"cell.size_dp\" = [[10, 12, 12], [10, 16, 12]]
+\"cell.fill_height_dp\" = [8]" \
+  "wetdem: s.toml:9:25: sweep.linked[0].cell.fill_height_dp: expected 2 values, as many as cell.size_dp has (the keys of a [[sweep.linked]] table vary together), got 1"
+study "study: a key the sweep derives" "rho_p = [2000]" "rho_p = [2000]
+[sweep.scene]
+\"cell.seed\" = [1, 2]" \
+  "wetdem: s.toml:8:1: sweep.scene.cell.seed: cell.seed cannot be swept here: the seeds are the base seed + the replica: give replicas"
+study "~study: a duplicated point with scene settings" "rho_p = [2000]" "rho_p = [2000]
+[[sweep.point]]
+gamma = 0.02
+set = [\"cell.walls=flat\"]
+[[sweep.point]]
+gamma = 0.02
+set = [\"cell.walls = flat\"]" \
+  "wetdem: s.toml:10:1: sweep.point\[1\]: the run (Bo = *, gamma = 0.02 N/m, rho_p = 2000 kg/m^3, v_shear = 0.016 m/s, replica 0, cell.walls = \"flat\") is the same run [0-9a-f]* as sweep.point\[0\] (*) at s.toml:7:1: remove one of them"
+study "study: runs that record nothing the analysis uses" 'base = "cell.toml"' 'base = "bare.toml"' \
+  "wetdem: s.toml:1:1: study: the runs record nothing the analysis uses: no [output.series] (A/A0, the surface) and no [output.fields] (band phi, Bo_loc, the Bo_c fit); add them to the base scene bare.toml or to study.set (configs/README.md)"
+expect "study: plan of runs that record nothing" \
+  "wetdem: bare_study.toml:1:1: study: the runs record nothing the analysis uses: no [output.series] (A/A0, the surface) and no [output.fields] (band phi, Bo_loc, the Bo_c fit); add them to the base scene bare.toml or to study.set (configs/README.md)" \
+  study plan bare_study.toml --dir study
 study "study: TOML syntax error" "[sweep]" "[sweep" \
   "wetdem: s.toml:4:7: TOML syntax error: Error while parsing table header: expected ']', saw '\\n'"
 expect "study: plan of a file that does not exist" "wetdem: nothing.toml: cannot read study file" \

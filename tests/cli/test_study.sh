@@ -5,7 +5,9 @@
 #  - a campaign killed with SIGKILL at a moment when some runs are done and others have
 #    checkpoints, then resumed by two managers at once, ends with results identical to an
 #    uninterrupted campaign; no finished run is run again and no run is run by both managers;
-#  - bad study input is one line and exit 2.
+#  - bad study input is one line and exit 2;
+#  - scene axes are columns of plan, status, results and the report; status shows a running run's
+#    wall time and what is left of the campaign.
 # Usage: test_study.sh WETDEM SOURCE_DIR
 set -u
 WETDEM=$1
@@ -50,6 +52,38 @@ rm -f "$SRC/configs/studies/.bad_test_$$.toml"
 [ $rc -eq 2 ] && [ "$(echo "$out" | wc -l)" -eq 1 ] && echo "$out" | grep -q ':[0-9]*:[0-9]*:' &&
   ok "bond and gamma together: exit 2, one line: $out" || bad "bad study: rc $rc: $out"
 
+# --- scene axes: columns of plan, status, results and the report (registered, nothing run) -------
+cat >"$T/axes.toml" <<EOF
+[study]
+name = "axes"
+base = "$(cd "$SRC" && pwd)/configs/ci.toml"
+set = ["output.fields.every=0.005", "output.fields.window=[0.5, 1.0]"]
+[sweep]
+gamma = [0, 0.08]
+[[sweep.linked]]
+"cell.size_dp" = [[10, 12, 12], [10, 16, 12]]
+"cell.fill_height_dp" = [8, 6]
+[[sweep.point]]
+gamma = 0.04
+set = ["cell.walls=flat"]
+EOF
+"$WETDEM" study plan "$T/axes.toml" --dir "$T/axes" >"$T/axes_plan.txt" 2>"$T/axes_plan.err" || bad "plan with scene axes: $(cat "$T/axes_plan.err")"
+[ ! -s "$T/axes_plan.err" ] && grep -q "^id .* V cell.size_dp  *cell.fill_height_dp cell.walls  *A_n" "$T/axes_plan.txt" &&
+  [ "$(grep -cE '^[0-9a-f]{16} .* \[10, 16, 12\] 6  *rough ' "$T/axes_plan.txt")" -eq 2 ] &&
+  [ "$(grep -cE '^[0-9a-f]{16} .* \[10, 12, 12\] 8  *flat ' "$T/axes_plan.txt")" -eq 1 ] &&
+  grep -q "^estimated cost of the runs not done: " "$T/axes_plan.txt" &&
+  ok "plan: a column per swept scene key, the cost" || bad "plan with scene axes: $(cat "$T/axes_plan.txt")"
+"$WETDEM" study submit "$T/axes.toml" --backend slurm --dir "$T/axes" --dry-run >/dev/null 2>&1 || bad "registering the axes study"
+"$WETDEM" study results "$T/axes" >"$T/axes.csv"
+head -1 "$T/axes.csv" | grep -q "^study,id,bond,gamma,rho_p,v_shear,damping_an,seed,replica,status,cell.size_dp,cell.fill_height_dp,cell.walls" &&
+  [ "$(grep -c ',pending,"\[10, 16, 12\]",6,rough' "$T/axes.csv")" -eq 2 ] &&
+  ok "results: the scene columns, quoted where they hold commas" || bad "results with scene axes: $(cat "$T/axes.csv")"
+"$WETDEM" study status "$T/axes" | grep -qE '^[0-9a-f]{16} .* \[10, 16, 12\] 6  *rough  *pending ' &&
+  ok "status: the scene columns" || bad "status with scene axes: $("$WETDEM" study status "$T/axes")"
+"$WETDEM" study report "$T/axes" >/dev/null 2>&1
+grep -q "<th><code>cell.size_dp</code></th><th><code>cell.fill_height_dp</code></th><th><code>cell.walls</code></th>" "$T/axes/report/report.html" &&
+  ok "report: the scene columns in the run table" || bad "report without the scene columns"
+
 # --- the reference campaign, uninterrupted ------------------------------------------------------
 "$WETDEM" study run "$STUDY" --dir "$T/ref" --jobs 2 --quiet >"$T/ref.log" 2>&1 || bad "reference campaign failed: $(tail -3 "$T/ref.log")"
 [ "$(status_count "$T/ref" done)" -eq "$n_runs" ] && ok "reference: $n_runs runs done" || bad "reference: $("$WETDEM" study status "$T/ref")"
@@ -84,7 +118,15 @@ fi
 # --- SIGTERM to the manager: its runs stop after writing checkpoints ---------------------------
 "$WETDEM" study run "$STUDY" --dir "$T/term" --jobs 2 --checkpoint-every 1 --quiet >"$T/term.log" 2>&1 &
 mgr=$!
-for _ in $(seq 1 600); do "$WETDEM" study status "$T/term" 2>/dev/null | grep -q "checkpoint: " && break; sleep 0.1; done
+st=
+for _ in $(seq 1 600); do st=$("$WETDEM" study status "$T/term" 2>/dev/null); echo "$st" | grep -q "checkpoint: " && break; sleep 0.1; done
+# A run that has written a checkpoint (--checkpoint-every 1) has run for at least 1 s of wall
+# time: status shows it while it runs (wall_s, column 11), and what is left of the campaign.
+echo "$st" | awk '$6 == "running" && / checkpoint: / && $11 >= 1' | grep -q . &&
+  ok "status shows a running run's wall time so far: $(echo "$st" | awk '$6 == "running" { print $1, $11 " s"; exit }')" ||
+  bad "no wall time of a running run: $st"
+echo "$st" | grep -qE "^about [0-9.e+-]+ core-hours left in [0-9]+ runs? .*; at 2 runs at once it ends in .*, about 20[0-9-]+T[0-9:]+Z$" &&
+  ok "status says what is left: $(echo "$st" | tail -1)" || bad "no estimate: $st"
 kill -TERM $mgr
 wait $mgr
 rc=$?
