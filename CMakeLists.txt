@@ -111,6 +111,7 @@ add_library(wetdem_study STATIC
   study/scheduler.cpp
   study/slurm.cpp
   study/analysis.cpp
+  study/regime.cpp
   study/accuracy.cpp
   study/check.cpp
 )

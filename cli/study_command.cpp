@@ -17,6 +17,7 @@
 #include "db/catalogue.hpp"
 #include "reports/report.hpp"
 #include "study/check.hpp"
+#include "study/regime.hpp"
 #include "study/scheduler.hpp"
 #include "study/slurm.hpp"
 #include "study/study_file.hpp"
@@ -236,7 +237,12 @@ int results(const StudyOptions& o) {
               << r.seed << ',' << r.replica << ',' << r.status;
     for (const auto& k : keys) {
       const auto it = row.res.find(k);
-      std::cout << ',' << (it == row.res.end() ? std::string() : csv_number(it->second));
+      if (it == row.res.end()) {
+        std::cout << ',';
+        continue;
+      }
+      const auto name = result_name(k, it->second);  // regime: band, blocks, undetermined
+      std::cout << ',' << (name ? *name : csv_number(it->second));
     }
     std::cout << '\n';
   }

@@ -11,6 +11,7 @@
 
 #include "db/run_file.hpp"
 #include "study/analysis.hpp"
+#include "study/regime.hpp"
 
 namespace wetdem {
 namespace {
@@ -85,6 +86,10 @@ std::map<std::string, double> read_run_results(const std::string& file) {
     if (n_phi > 0) r["band_phi"] = sum_phi / n_phi;
     if (n_bo > 0) r["band_bo_local"] = sum_bo / n_bo;
   }
+  // The regime: band fit per height, heave, band or blocks (study/regime.hpp).
+  RegimeAnalysis regime;
+  std::string no_regime;
+  if (read_regime(file, regime, no_regime)) add_regime_results(regime, r);
   return r;
 }
 
