@@ -123,6 +123,7 @@ add_library(wetdem_reports STATIC
   reports/svg.cpp
   reports/plot.cpp
   reports/snapshot_figure.cpp
+  reports/regime_figures.cpp
   reports/report.cpp
 )
 target_include_directories(wetdem_reports PUBLIC ${CMAKE_SOURCE_DIR} ${CMAKE_BINARY_DIR}/generated)

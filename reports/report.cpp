@@ -27,9 +27,11 @@
 #include "db/run_file.hpp"
 #include "engine/observers/fields.hpp"
 #include "reports/plot.hpp"
+#include "reports/regime_figures.hpp"
 #include "reports/snapshot_figure.hpp"
 #include "reports/svg.hpp"
 #include "study/analysis.hpp"
+#include "study/regime.hpp"
 #include "study/results.hpp"
 #include "wetdem/version.hpp"
 
@@ -87,6 +89,10 @@ struct RunData {
   std::vector<double> pair_bo, pair_phi;
   // Snapshots.
   std::vector<int> snapshots;
+  // The regime (study/regime.hpp) of the last field window with v_x, and the surface at its end.
+  bool has_regime = false;
+  RegimeAnalysis regime;
+  std::string regime_why;
 
   bool done() const { return run.status == "done"; }
   // Why the run has no `what` ("" when it has it).
@@ -102,6 +108,10 @@ struct RunData {
   std::string why_no_fields() const { return why_not("/fields", has_fields, "no [output.fields]"); }
   std::string why_no_snapshots() const {
     return why_not("/snapshots", !snapshots.empty(), "no [output.snapshots]");
+  }
+  std::string why_no_regime() const {
+    if (has_regime) return {};
+    return has_fields ? regime_why : why_no_fields();
   }
 };
 
@@ -186,6 +196,12 @@ RunData load_run(const std::string& dir, const CatalogueRun& r, const Catalogue&
         d.problem = fmt::format("run {}: {}/phi does not match its y and z", r.id, p);
     }
     d.snapshots = snapshot_indices(d.file);
+    try {
+      d.has_regime = read_regime(d.file, d.regime, d.regime_why);
+    } catch (const std::exception& e) {
+      d.regime_why = e.what();
+    }
+    if (!d.has_regime) d.regime_why = fmt::format("run {}: {}", r.id, d.regime_why);
   } catch (const std::exception& e) {
     d.problem = fmt::format("run {}: {}", r.id, e.what());
   }
@@ -546,6 +562,62 @@ ReportOutcome write_study_report(const ReportOptions& o) {
       body += phi_slot(representative(same, true, rho_mode));
     }
     body += "</div>\n";
+  }
+
+  // --- regime: band or blocks ------------------------------------------------------------------
+  h2("regime", "Regime: shear band or rigid blocks, band width W(z) and surface (PHYSICS.md §6)");
+  body += fmt::format(
+      "<p>At each height of the last field window, v_x(y) = (V/2) erf((y − y_c)/W) is fitted with "
+      "y_c and W free (V the run's shear speed; GSL nonlinear least squares, ±1 standard error "
+      "bars from the Jacobian covariance); heights inside the bed only (60 % of the row's cells "
+      "at φ ≥ half the median φ). A height fits when the erf explains the row (R² ≥ {:g}), y_c "
+      "lies inside it and W is determined. The coarse graining on 1 d_p cells broadens a crack to "
+      "W ≈ 0.5 d_p. Verdict: <b>blocks</b> (red) when W &lt; {:g} d_p at every fitted height and "
+      "each half moves within {:g} % of its wall's speed (mean v_x of the cells more than 1 d_p "
+      "from y_c), <b>band</b> (green) otherwise, <b>undetermined</b> when fewer than max(3, half "
+      "the bed heights) fit. The surface z_surf(y) is the mean over the series samples of the "
+      "same window (the end of shear); a dot marks y_c of the top fitted height. Heave: mean "
+      "z_surf of the strips within max(W, 1 d_p) of y_c (at least two) minus that of the flank "
+      "strips, at least 2W + 2 d_p from y_c and 2 d_p from the walls; ± the block-averaged "
+      "standard error over the samples. Definitions: study/regime.hpp.</p>\n",
+      kMinR2, kBlocksWidth, 100 * kRigidTolerance);
+  {
+    std::set<double> widths;  // cell widths in d_p: in the labels when they differ
+    for (const RunData* r : all)
+      if (r->has_regime) widths.insert(std::round(2 * r->regime.split / r->regime.d_p));
+    std::string rows;
+    for (double v : vs) {
+      const std::vector<const RunData*> runs = at_v(v);
+      const LabelContext lc = label_context(runs);
+      std::vector<RegimeRun> rr;
+      for (const RunData* r : runs) {
+        std::string label = run_label(*r, lc);
+        if (widths.size() > 1 && r->has_regime)
+          label += fmt::format(", Ly = {:g} d_p", std::round(2 * r->regime.split / r->regime.d_p));
+        rr.push_back({label, r->has_regime ? &r->regime : nullptr, r->why_no_regime()});
+        if (!r->has_regime && r->has_fields) rep.note_missing("regime: " + r->why_no_regime());
+      }
+      body += fmt::format("<h3>V = {:g} m/s</h3>\n<div class=\"row\">\n", v);
+      body += rep.figure(fmt::format("regime_width_V{:g}", v),
+                         band_width_plot(rr, fmt::format("Band width W(z), V = {:g} m/s", v)),
+                         fmt::format("Band width W against height at V = {:g} m/s, one curve per "
+                                     "run, fitted heights only (regime in the legend).",
+                                     v));
+      body += rep.figure(fmt::format("regime_surface_V{:g}", v),
+                         surface_plot(rr, fmt::format("Surface z_surf(y) at the end of shear, V = {:g} m/s", v)),
+                         fmt::format("Surface profile at the end of shear at V = {:g} m/s (mean over "
+                                     "the samples of the last field window), one curve per run.",
+                                     v));
+      body += "</div>\n";
+    }
+    for (const RunData* r : all)
+      rows += regime_table_row(
+          fmt::format("<code>{}</code>", html_escape(r->run.id)),
+          fmt::format("<td>{:.4g}</td><td>{:g}</td><td>{:g}</td><td>{:g}</td>", r->run.bond,
+                      r->run.gamma, r->run.rho_p, r->run.v_shear),
+          r->has_regime ? &r->regime : nullptr, r->why_no_regime());
+    if (vs.empty()) body += rep.placeholder("regime figures", "the study has no runs");
+    body += "<table>" + regime_table_header() + rows + "</table>\n";
   }
 
   // --- snapshots -----------------------------------------------------------------------------
@@ -933,6 +1005,7 @@ ReportOutcome write_study_report(const ReportOptions& o) {
     head += fmt::format("<p class=\"missing\">{}</p>\n", html_escape(out.png_note));
   head +=
       "<p>Contents: <a href=\"#area\">A/A0</a> · <a href=\"#phi\">φ maps</a> · <a "
+      "href=\"#regime\">regime</a> · <a "
       "href=\"#snapshots\">snapshots</a> · <a href=\"#equal-bo\">equal Bo</a> · <a "
       "href=\"#fit\">Bo_c "
       "fit</a> · <a href=\"#collapse\">collapse</a> · <a href=\"#runs\">runs</a> · <a "

@@ -7,6 +7,8 @@
 // Content, from the study directory's catalogue and run files (study/scheduler.hpp):
 //   A/A0 against time, one plot per V, one curve per γ              (paper Figs. 4 and 9)
 //   φ(y, z) maps of the smallest, a middle and the largest γ per V  (Figs. 3 and 8)
+//   the regime per V: band width W(z) and surface z_surf(y) at the end of shear, one curve per
+//   run, and a table of the band fit, heave and verdict band / blocks per run (study/regime.hpp)
 //   y–z snapshots coloured by v_x, the driest and most cohesive run  (Figs. 2 and 5)
 //   runs at equal Bo and V but different (γ, ρp) side by side        (Figs. 5–7)
 //   φ against Bo_loc of the shear-band cells per V with both fits    (Fig. 10)

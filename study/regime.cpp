@@ -298,7 +298,6 @@ RegimeAnalysis classify_regime(const RegimeField& f) {
     if (n_b > 0) a.half_b = sum_b / n_b / (0.5 * f.v_shear);
   }
 
-  const int need = std::max(3, (a.bed_rows + 1) / 2);
   if (a.bed_rows == 0) {
     a.reason = material.empty() ? "the field window holds no material"
                                 : fmt::format("no row of the field is inside the bed (60 % of its "
@@ -306,15 +305,17 @@ RegimeAnalysis classify_regime(const RegimeField& f) {
                                               0.5 * phi_ref);
     return a;
   }
-  if (a.fitted_rows < need) {
-    std::string first;
-    for (const BandRowFit& r : a.rows)
-      if (!r.ok) {
-        first = fmt::format("; at z = {:.3g} d_p: {}", r.z / d, r.why);
-        break;
-      }
-    a.reason = fmt::format("{} of {} bed heights fit, at least {} are needed{}", a.fitted_rows,
-                           a.bed_rows, need, first);
+  // The first failure, for the reason line.
+  std::string failed;
+  for (const BandRowFit& r : a.rows)
+    if (!r.ok) {
+      failed = fmt::format("; {} did not fit, the first at z = {:.3g} d_p: {}",
+                           a.bed_rows - a.fitted_rows, r.z / d, r.why);
+      break;
+    }
+  const std::string heights = fmt::format("{} of {} bed heights fit", a.fitted_rows, a.bed_rows);
+  if (a.fitted_rows < kMinHeights) {
+    a.reason = fmt::format("{}, at least {} are needed{}", heights, kMinHeights, failed);
     return a;
   }
   const bool narrow = a.w_max < kBlocksWidth * d;
@@ -326,18 +327,24 @@ RegimeAnalysis classify_regime(const RegimeField& f) {
       "halves at {} and {} of their walls' speeds",
       std::isfinite(a.half_a) ? fmt::format("{:.3f}", a.half_a) : std::string("(no cells)"),
       std::isfinite(a.half_b) ? fmt::format("{:.3f}", a.half_b) : std::string("(no cells)"));
-  if (narrow && rigid) {
-    a.regime = Regime::blocks;
-    a.reason = fmt::format("W < {:g} d_p at all {} fitted heights (largest {:.3g} d_p), {}",
-                           kBlocksWidth, a.fitted_rows, a.w_max / d, halves);
-  } else {
+  const int need = std::max(kMinHeights, (a.bed_rows + 1) / 2);
+  if (!narrow) {
     a.regime = Regime::band;
-    a.reason = narrow ? fmt::format("W < {:g} d_p at all {} fitted heights (largest {:.3g} d_p) but "
-                                    "{} (not within {:g} %)",
-                                    kBlocksWidth, a.fitted_rows, a.w_max / d, halves,
-                                    100 * kRigidTolerance)
-                      : fmt::format("W ≥ {:g} d_p at {} of {} fitted heights (largest {:.3g} d_p), {}",
-                                    kBlocksWidth, wide, a.fitted_rows, a.w_max / d, halves);
+    a.reason = fmt::format("W ≥ {:g} d_p at {} of the fitted heights (largest {:.3g} d_p), {}; {}{}",
+                           kBlocksWidth, wide, a.w_max / d, halves, heights, failed);
+  } else if (!rigid) {
+    a.regime = Regime::band;
+    a.reason = fmt::format("W < {:g} d_p at every fitted height (largest {:.3g} d_p) but {} (not "
+                           "within {:g} %); {}{}",
+                           kBlocksWidth, a.w_max / d, halves, 100 * kRigidTolerance, heights, failed);
+  } else if (a.fitted_rows < need) {
+    a.reason = fmt::format("W < {:g} d_p and {}, but only {}: at least {} are needed to call it "
+                           "blocks{}",
+                           kBlocksWidth, halves, heights, need, failed);
+  } else {
+    a.regime = Regime::blocks;
+    a.reason = fmt::format("W < {:g} d_p at every fitted height (largest {:.3g} d_p), {}; {}{}",
+                           kBlocksWidth, a.w_max / d, halves, heights, failed);
   }
   return a;
 }
@@ -397,8 +404,8 @@ void measure_heave(RegimeAnalysis& a, const std::vector<double>& strip_y,
   a.heave.flank_strips = static_cast<int>(flank.size());
   if (flank.size() < 2) {
     a.heave.why = fmt::format(
-        "{} flank strips (|y - y_c| ≥ 2W + 2 d_p = {:.3g} d_p and 2 d_p from the walls), at "
-        "least 2 are needed: the cell is too narrow for this band",
+        "cell too narrow: {} flank strips ≥ 2W + 2 d_p = {:.3g} d_p from y_c and 2 d_p from the "
+        "walls (2 needed)",
         flank.size(), (2 * w + 2 * d) / d);
     return;
   }

@@ -38,14 +38,18 @@
 //    rows are fitted, with their filled cells.
 //
 // 3. The verdict (classify_regime).
-//      undetermined: fewer than max(3, half the bed rows) rows fit: the field does not tell.
-//      blocks: W < kBlocksWidth (1 d_p) at every fitted height AND each half moves with its wall:
-//              the mean v_x of the filled cells of the fitted rows with y < y_c(z) - 1 d_p is
-//              within kRigidTolerance (15 %) of -V/2, and that of those with y > y_c(z) + 1 d_p
-//              within 15 % of +V/2 (the cells next to the crack are smeared by the coarse
-//              graining and left out). A narrow band at 1 d_p cells is the paper's "crack".
-//      band:   otherwise (W >= 1 d_p somewhere, or a half that does not follow its wall).
-//
+//      undetermined: fewer than kMinHeights (3) rows fit: the field does not tell.
+//      band:   W >= kBlocksWidth (1 d_p) at some fitted height, or a half that does not follow
+//              its wall (below). A row whose erf has y_c outside the bed (W far wider than the
+//              cell: the row moves nearly as one, at neither wall's speed) does not fit and does
+//              not count; the reason line says how many heights fit and why the first one that
+//              did not.
+//      blocks: W < 1 d_p at every fitted height AND each half moves with its wall: the mean v_x
+//              of the filled cells of the fitted rows with y < y_c(z) - 1 d_p is within
+//              kRigidTolerance (15 %) of -V/2, and that of those with y > y_c(z) + 1 d_p within
+//              15 % of +V/2 (the cells next to the crack are smeared by the coarse graining and
+//              left out); and at least half the bed rows fit (else undetermined: a crack "at
+//              every height" needs most heights). A narrow band at 1 d_p cells is the crack.
 // 4. The heave (measure_heave): z_surf over the band minus z_surf over the flanks, in d_p, from
 //    the surface profile averaged over the series samples inside the last field window (the
 //    window the band was fitted in; the last sample when none is inside). With y_c and W of the
@@ -65,6 +69,7 @@
 namespace wetdem {
 
 inline constexpr int kMinCells = 5;             // cells for a row fit (3 degrees of freedom)
+inline constexpr int kMinHeights = 3;           // fitted rows for any verdict
 inline constexpr double kMinR2 = 0.8;           // least R² of a row fit
 inline constexpr double kMaxRelSe = 0.5;        // largest se(W) / W of a resolved row fit
 inline constexpr double kResolution = 0.25;     // unresolved W, in cell sizes dy

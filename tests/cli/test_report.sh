@@ -34,8 +34,9 @@ HTML=$R/report.html
   bad "report: rc $rc $(cat "$T/rep.err")"
 
 # Every figure: the A/A0 plots per V, a phi map and a snapshot per run (both gammas at both V),
-# the phi-Bo_loc fit plot per V.
+# the phi-Bo_loc fit plot per V, the band width W(z) and surface z_surf(y) plots per V.
 expected="area_V0.016 area_V0.16 phi_bo_V0.016 phi_bo_V0.16"
+expected="$expected regime_width_V0.016 regime_width_V0.16 regime_surface_V0.016 regime_surface_V0.16"
 for id in $ids; do expected="$expected phi_$id snapshot_$id"; done
 missing=""
 for f in $expected; do
@@ -72,6 +73,19 @@ grep -q 'viridis' "$HTML" && ok "the phi colour scale is stated" || bad "colour 
 n_ids=0
 for id in $ids; do grep -q "<code>$id</code>" "$HTML" && n_ids=$((n_ids + 1)); done
 [ $n_ids -eq 4 ] && ok "every run is in the run table" || bad "$n_ids of 4 runs in the report"
+# The regime section: a verdict (band, blocks or undetermined) and its reason for every run.
+n_verdicts=$(grep -cE '<td class="(pass|fail|missing)">(band|blocks|undetermined)</td>' "$HTML")
+[ "$n_verdicts" -eq 4 ] && ok "the regime table has a verdict for each of the 4 runs" || bad "regime verdicts: $n_verdicts of 4"
+"$WETDEM" study results "$T/ci" >"$T/results.csv"
+col=$(head -1 "$T/results.csv" | tr ',' '\n' | grep -nx regime | cut -d: -f1)
+if [ -n "$col" ]; then
+  names=$(tail -n +2 "$T/results.csv" | cut -d, -f"$col" | sort -u | tr '\n' ' ')
+  tail -n +2 "$T/results.csv" | cut -d, -f"$col" | grep -qvxE 'band|blocks|undetermined' &&
+    bad "study results: a regime that is not band, blocks or undetermined: $names" ||
+    ok "study results has a regime column, by name ($names)"
+else
+  bad "study results has no regime column"
+fi
 grep -q 'no two runs of this study' "$HTML" && grep -q 'No verdict' "$HTML" &&
   ok "equal-Bo comparison and collapse check say why they are empty (no equal-Bo pair in the CI study)" ||
   bad "equal-Bo / collapse sections"

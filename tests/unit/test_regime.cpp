@@ -190,6 +190,28 @@ TEST(Regime, NarrowProfileWithASlippingHalfIsNotBlocks) {
   EXPECT_NE(a.reason.find("not within 15 %"), std::string::npos) << a.reason;
 }
 
+TEST(Regime, BandBelowAPlugIsABandAndACrackInFewHeightsIsUndetermined) {
+  // The lower 4 rows shear in a band of W = 2 d_p; the 8 rows above move as one at -0.2 V/2
+  // (neither wall's speed; the erf would put y_c outside the cell): 4 of 12 heights fit, a band.
+  const Rng rng = make_rng(6);
+  const RegimeField plug = field(
+      30, 14, 12,
+      [](double y, double z) { return z < 4 * d ? 0.5 * V * std::erf((y - 15 * d) / (2 * d)) : -0.1 * V; },
+      0.02 * V, rng.get());
+  const RegimeAnalysis a = classify_regime(plug);
+  EXPECT_EQ(a.fitted_rows, 4) << a.reason;
+  EXPECT_EQ(a.regime, Regime::band) << a.reason;
+  EXPECT_NE(a.reason.find("4 of 12 bed heights fit"), std::string::npos) << a.reason;
+  // A crack in the lower 4 rows only, the same plug above: too few heights to call it blocks.
+  const RegimeField crack = field(
+      30, 14, 12, [](double y, double z) { return z < 4 * d ? (y < 15.3 * d ? -0.5 : 0.5) * V : -0.1 * V; },
+      0.02 * V, rng.get());
+  const RegimeAnalysis c = classify_regime(crack);
+  EXPECT_EQ(c.fitted_rows, 4) << c.reason;
+  EXPECT_EQ(c.regime, Regime::undetermined) << c.reason;
+  EXPECT_NE(c.reason.find("to call it blocks"), std::string::npos) << c.reason;
+}
+
 // Random spheres of diameter d (their volume fraction about 0.5) in a box Lx x Ly x [0, 8.2 d]
 // with v_x = vx(y), deposited through the coarse graining of `wetdem run` on 1 d_p cells.
 template <class F>
@@ -283,7 +305,7 @@ TEST(Regime, FitsFailOnNoiseAndOnProfilesTheModelDoesNotDescribe) {
       30, 12, 10, [](double, double) { return 0.0; }, 0.3 * V, rng.get());
   const RegimeAnalysis a = classify_regime(f);
   EXPECT_EQ(a.regime, Regime::undetermined);
-  EXPECT_NE(a.reason.find("bed heights fit"), std::string::npos) << a.reason;
+  EXPECT_NE(a.reason.find("0 of 10 bed heights fit, at least 3"), std::string::npos) << a.reason;
   // No material at all.
   RegimeField empty = f;
   for (double& p : empty.phi) p = 0;

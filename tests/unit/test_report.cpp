@@ -117,6 +117,11 @@ TEST(Report, EqualBondRunsAreComparedAndGetAVerdict) {
   // Both fits are possible (9 pairs, falling φ): numbers in the table, the paper's 80.58 beside.
   EXPECT_EQ(h.find("no fit:"), std::string::npos);
   EXPECT_NE(h.find("<td>80.58</td>"), std::string::npos);
+  // No v_x in these field windows: the regime plots are drawn (empty, with the reason under
+  // them) and the regime table says why each run is not measured.
+  EXPECT_TRUE(fs::exists(d.dir() / "report" / "regime_width_V0.016.svg"));
+  EXPECT_TRUE(fs::exists(d.dir() / "report" / "regime_surface_V0.016.svg"));
+  EXPECT_NE(h.find("not measured: run wet0850000000000: no field window with v_x"), std::string::npos);
   // No snapshots in these runs: shown as missing, with the reason.
   EXPECT_NE(h.find("has no /snapshots (no [output.snapshots])"), std::string::npos);
   EXPECT_FALSE(out.missing.empty());
