@@ -584,7 +584,7 @@ ReportOutcome write_study_report(const ReportOptions& o) {
   {
     std::set<double> widths;  // cell widths in d_p: in the labels when they differ
     for (const RunData* r : all)
-      if (r->has_regime) widths.insert(std::round(2 * r->regime.split / r->regime.d_p));
+      if (r->has_regime) widths.insert(std::round(r->regime.ly / r->regime.d_p));
     std::string rows;
     for (double v : vs) {
       const std::vector<const RunData*> runs = at_v(v);
@@ -593,7 +593,7 @@ ReportOutcome write_study_report(const ReportOptions& o) {
       for (const RunData* r : runs) {
         std::string label = run_label(*r, lc);
         if (widths.size() > 1 && r->has_regime)
-          label += fmt::format(", Ly = {:g} d_p", std::round(2 * r->regime.split / r->regime.d_p));
+          label += fmt::format(", Ly = {:g} d_p", std::round(r->regime.ly / r->regime.d_p));
         rr.push_back({label, r->has_regime ? &r->regime : nullptr, r->why_no_regime()});
         if (!r->has_regime && r->has_fields) rep.note_missing("regime: " + r->why_no_regime());
       }

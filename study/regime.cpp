@@ -213,7 +213,10 @@ BandRowFit fit_band_row(const std::vector<double>& y, const std::vector<double>&
     r.resolved = false;
     r.w = std::max(w, w_floor) * d_p;
     r.w_se = w < w_floor ? kNaN : se_w * d_p;
-    r.y_c_se = std::isfinite(se_c) ? std::max(se_c * d_p, dy / std::sqrt(12.0)) : dy / std::sqrt(12.0);
+    // Below the bound the gradient in y_c vanishes between the cells and so does the Jacobian's
+    // information: its se is meaningless, the cell spacing is the uncertainty.
+    r.y_c_se = w >= w_floor && std::isfinite(se_c) ? std::max(se_c * d_p, dy / std::sqrt(12.0))
+                                                   : dy / std::sqrt(12.0);
   } else {
     r.y_c_se = se_c * d_p;
     r.w_se = se_w * d_p;
@@ -248,6 +251,7 @@ RegimeAnalysis classify_regime(const RegimeField& f) {
   const double dy = f.y[1] - f.y[0];
   check_positive("classify_regime", "the cell size dy", dy);
   a.split = 0.5 * (f.y.front() + f.y.back());  // the grid spans the cell in y: its middle
+  a.ly = f.y.back() - f.y.front() + dy;
   const double d = f.d_p;
 
   std::vector<double> material;

@@ -125,6 +125,7 @@ struct RegimeAnalysis {
   Regime regime = Regime::undetermined;
   std::string reason;            // one line: the numbers behind the verdict
   double split = w_max;          // m, y of the split (the middle of the field grid)
+  double ly = w_max;             // m, the width of the field grid (the cell's Ly)
   double d_p = 0;
   // The surface at the end of shear (profile averaged as for the heave), m.
   std::vector<double> strip_y, z_surf;
