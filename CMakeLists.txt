@@ -112,6 +112,7 @@ add_library(wetdem_study STATIC
   study/progress.cpp
   study/slurm.cpp
   study/analysis.cpp
+  study/regime.cpp
   study/accuracy.cpp
   study/check.cpp
 )
@@ -123,6 +124,7 @@ add_library(wetdem_reports STATIC
   reports/svg.cpp
   reports/plot.cpp
   reports/snapshot_figure.cpp
+  reports/regime_figures.cpp
   reports/report.cpp
 )
 target_include_directories(wetdem_reports PUBLIC ${CMAKE_SOURCE_DIR} ${CMAKE_BINARY_DIR}/generated)

@@ -23,6 +23,7 @@ add_executable(wetdem_unit_tests
   unit/test_progress.cpp
   unit/test_slurm.cpp
   unit/test_analysis.cpp
+  unit/test_regime.cpp
   unit/test_accuracy.cpp
   unit/test_storage.cpp
 )
