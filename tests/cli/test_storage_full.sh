@@ -82,7 +82,7 @@ pids+=($mgr)
 campaign_runs() { run_processes "$D" "$mgr"; }
 shear_checkpointed() {  # run $1 has a checkpoint during shear; 2: it finished
   [ -f "$D/runs/$1/run.h5" ] && return 2
-  log_has "$D/runs/$1/log.txt" "wetdem: deposition" && [ "$(checkpoint_phase "$D" "$1")" = shear ]
+  log_sheared "$D/runs/$1/log.txt" && [ "$(checkpoint_phase "$D" "$1")" = shear ]
 }
 stop_at 300 2 campaign_runs shear_checkpointed
 case $? in
@@ -112,19 +112,25 @@ rm -rf "$D"
 # --- full while writing the run files ----------------------------------------------------------------
 D=$MNT/b
 # Stopped in shear by SIGTERM (checkpoints written), resumed without periodic checkpoints, and
-# the disk filled once both have resumed: the next writes are the run files. Each time, each run
-# is stopped (SIGSTOP) as soon as its log says it is shearing (or resumed), so that neither can
-# finish first; it is continued once the manager's SIGTERM is pending at it, or the disk full.
+# the disk filled once both have resumed: the next writes are the run files. Each run is stopped
+# (SIGSTOP, tests/cli/proc_common.sh) as soon as its log says its deposition ended, and continued
+# once the manager's SIGTERM is pending at it. Resumed, each is stopped as soon as its log says
+# so; then the manager is stopped too, so that its catalogue writes (progress every 5 s) cannot
+# use up the room left, the disk filled and the runs continued: the next thing written is a run
+# file. The manager is continued once both runs have exited.
 campaign_runs() { run_processes "$D" "$mgr"; }
-log_says() {  # the log of run $1 has a line starting with $LOG_LINE; 2: it finished
+shearing() {  # the deposition of run $1 ended; 2: it finished
   [ -f "$D/runs/$1/run.h5" ] && return 2
-  log_has "$D/runs/$1/log.txt" "$LOG_LINE"
+  log_sheared "$D/runs/$1/log.txt"
+}
+resumed() {  # run $1 resumed from its checkpoint; 2: it finished
+  [ -f "$D/runs/$1/run.h5" ] && return 2
+  log_has "$D/runs/$1/log.txt" "wetdem: resuming from"
 }
 "$WETDEM" study run "$STUDY" "${SETS[@]}" --dir "$D" --jobs 2 --checkpoint-every 1000 --quiet >"$T/b.log" 2>&1 &
 mgr=$!
 pids+=($mgr)
-LOG_LINE="wetdem: deposition"  # the end of deposition: the shear begins
-stop_at 300 2 campaign_runs log_says
+stop_at 300 2 campaign_runs shearing
 case $? in
   0) ;;
   2) bad "precondition missed: run $MISSED finished before it was stopped in shear" ;;
@@ -137,15 +143,18 @@ wait $mgr
 "$WETDEM" study run "$STUDY" "${SETS[@]}" --dir "$D" --jobs 2 --checkpoint-every 1000 --quiet >"$T/b2.log" 2>&1 &
 mgr=$!
 pids+=($mgr)
-LOG_LINE="wetdem: resuming from"
-stop_at 120 2 campaign_runs log_says
+stop_at 120 2 campaign_runs resumed
 case $? in
   0) ;;
   2) bad "precondition missed: run $MISSED finished before it was stopped after resuming" ;;
   *) bad "the runs did not resume in 120 s" ;;
 esac
+kill -STOP $mgr
+wait_for 30 is_stopped $mgr || bad "the manager did not stop"
 fill $((64 * 1024))  # room for the catalogue's few writes, not for a run file (about 145 kB)
 for p in "${STOPPED[@]}"; do kill -CONT "$p"; done
+for p in "${STOPPED[@]}"; do wait_for 600 has_exited "$p" || bad "run pid $p did not end in 600 s"; done
+kill -CONT $mgr
 wait $mgr
 rc=$?
 cat "$T/b2.log"
@@ -156,7 +165,7 @@ n=$(sqlite3 "$D/catalogue.sqlite" "SELECT count(*) FROM attempts WHERE attempt =
 [ "$n" -ge 1 ] && ok "the attempt recorded as interrupted by the storage fault, with the message naming run.h5.tmp" ||
   bad "attempts: $(sqlite3 "$D/catalogue.sqlite" 'SELECT * FROM attempts')"
 grep -q "^wetdem: run [0-9a-f]\{16\}: storage fault: $D/runs/[0-9a-f]\{16\}/run.h5.tmp: .*No space left on device; stopped without writing" "$D"/runs/*/log.txt &&
-  ok "the worker's own message names the run and the file" || bad "worker message: $(tail -2 "$D"/runs/*/log.txt)"
+  ok "the worker's own message names the run and the file" || bad "worker message: $(tail -n 2 "$D"/runs/*/log.txt)"
 "$WETDEM" study status "$D" | grep -q "interrupted .*storage: .*No space left on device" && ok "study status shows the storage fault" ||
   bad "status: $("$WETDEM" study status "$D")"
 after_fault "$D" "disk full while writing the run files"

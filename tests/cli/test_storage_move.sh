@@ -34,7 +34,7 @@ pids+=($mgr)
 campaign_runs() { run_processes "$D1" "$mgr"; }
 done_and_sheared() {  # another run is done and run $1 has a checkpoint during shear; 2: both done
   local n_done
-  log_has "$D1/runs/$1/log.txt" "wetdem: deposition" || return 1  # not yet shearing
+  log_sheared "$D1/runs/$1/log.txt" || return 1  # not yet shearing
   n_done=$(sqlite3 -cmd '.timeout 10000' "$D1/catalogue.sqlite" "SELECT count(*) FROM runs WHERE status = 'done'")
   [ "$n_done" = 2 ] && return 2
   [ "$n_done" = 1 ] && [ ! -f "$D1/runs/$1/run.h5" ] && [ "$(checkpoint_phase "$D1" "$1")" = shear ]

@@ -122,7 +122,7 @@ kill_runs() { run_processes "$T/kill" "$mgr"; }
 kq() { sqlite3 -cmd '.timeout 10000' "$T/kill/catalogue.sqlite" "$1" 2>/dev/null; }
 shear_checkpointed() {  # run $1 has a checkpoint during shear; 2: it finished
   [ -f "$T/kill/runs/$1/run.h5" ] && return 2
-  log_has "$T/kill/runs/$1/log.txt" "wetdem: deposition" && [ "$(kq "SELECT checkpoint_phase FROM runs WHERE id = '$1'")" = shear ]
+  log_sheared "$T/kill/runs/$1/log.txt" && [ "$(kq "SELECT checkpoint_phase FROM runs WHERE id = '$1'")" = shear ]
 }
 one_done() { [ "$(kq "SELECT count(*) FROM runs WHERE status = 'done'")" -ge 1 ]; }
 stop_at 900 1 kill_runs shear_checkpointed || bad "precondition missed: no run stopped at a shear checkpoint (${MISSED:+run $MISSED finished})"
