@@ -4,6 +4,7 @@
 #include <fmt/format.h>
 
 #include <CLI/CLI.hpp>
+#include <algorithm>
 #include <chrono>
 #include <cmath>
 #include <cstdio>
@@ -112,6 +113,10 @@ int bench_command(const BenchOptions& o) {
     std::fprintf(stderr, "wetdem: %s\n", e.what());
     return kExitBadInput;
   }
+  if (o.max_steps > 0 && scene.cell)  // the fuzz targets' cap (BenchOptions::max_steps)
+    scene.cell->deposition_max_duration =
+        std::min(scene.cell->deposition_max_duration,
+                 static_cast<double>(o.max_steps) * scene.cell->deposition_dt);
   try {
     using Clock = std::chrono::steady_clock;
     const std::string cache_dir = o.cache.empty() ? default_cache_dir() : o.cache;

@@ -33,6 +33,10 @@ struct RunOptions {
   bool resume = false;
   bool status_lines = false;  // machine-readable progress on stdout, for the study manager
   std::string expect_id;      // the study's run id: the resolved scene must hash to it
+  // No command-line option: for the fuzz targets (tests/fuzz/fuzz_run.cpp), which run every
+  // scene they find for its first steps only. When > 0, a cell's deposition stops after at most
+  // this many steps (as if at max_duration) and the run after at most this many more.
+  long max_steps = 0;
 };
 
 // `wetdem run`: cli/run_command.cpp.
@@ -67,6 +71,7 @@ struct BenchOptions {
   std::vector<std::string> sets;
   std::string cache;
   bool no_cache = false;
+  long max_steps = 0;  // as RunOptions::max_steps, for a cell's deposition (the fuzz targets)
   AccuracyOptions accuracy;  // `wetdem bench accuracy FILE`
   CLI::App* accuracy_cmd = nullptr;
 };

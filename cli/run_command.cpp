@@ -317,6 +317,15 @@ int run_command(const RunOptions& o) {
     return kExitError;
   }
 
+  // The fuzz targets' step cap (RunOptions::max_steps), once the scene and its id are checked.
+  if (o.max_steps > 0) {
+    n_steps = std::min(n_steps, o.max_steps);
+    if (scene.cell)
+      scene.cell->deposition_max_duration =
+          std::min(scene.cell->deposition_max_duration,
+                   static_cast<double>(o.max_steps) * scene.cell->deposition_dt);
+  }
+
   // 2. The system. Its set-up checks (e.g. a periodic length against the interaction range) are
   //    still input errors.
   std::unique_ptr<System> sys;

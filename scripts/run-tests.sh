@@ -11,9 +11,10 @@ bash scripts/install-deps.sh
 cmake -S . -B build -DCMAKE_BUILD_TYPE=Release -DWETDEM_WERROR=ON
 cmake --build build -j"$(nproc)"
 ctest --test-dir build -LE long --output-on-failure -j"$(nproc)" --timeout 600
-# Checked builds: the scene and study readers fuzzed for a minute (clang, libFuzzer, ASan, UBSan;
-# build-fuzz/). The unit and regression tests under ASan and UBSan (scripts/run-sanitizers.sh,
-# build-asan/) add about 8 minutes on 2 cores, which would take CI past its 20-minute budget: they
-# run when WETDEM_SANITIZE=1 is set, and before every merge of engine or storage changes.
-bash scripts/run-fuzz.sh 30
+# Checked builds: the scene and study readers, and runs of what they accept, fuzzed for a minute
+# (three targets, 20 s each; clang, libFuzzer, ASan, UBSan; build-fuzz/). The unit and regression
+# tests under ASan and UBSan (scripts/run-sanitizers.sh, build-asan/) add about 8 minutes on 2
+# cores, which would take CI past its 20-minute budget: they run when WETDEM_SANITIZE=1 is set,
+# and before every merge of engine or storage changes.
+bash scripts/run-fuzz.sh 20
 if [[ ${WETDEM_SANITIZE:-0} == 1 ]]; then bash scripts/run-sanitizers.sh; fi
