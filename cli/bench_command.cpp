@@ -116,7 +116,7 @@ int bench_command(const BenchOptions& o) {
     using Clock = std::chrono::steady_clock;
     const std::string cache_dir = o.cache.empty() ? default_cache_dir() : o.cache;
     const std::string bed =
-        (fs::path(cache_dir) / fmt::format("bed-{:016x}.h5", fnv1a(scene.text))).string();
+        (fs::path(cache_dir) / fmt::format("bed2-{:016x}.h5", fnv1a(scene.text))).string();  // 2: per-half floor rows
     bool cached = false;
     if (scene.cell && !o.no_cache && fs::exists(bed)) cached = load_bed(scene, bed);
     System sys(scene, o.threads);

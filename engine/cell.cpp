@@ -72,7 +72,7 @@ CellLayout build_cell(const CellSpec& s) {
   if (s.rough_walls) {
     PlacementGrid grid(dmax, c.lx);
     auto glue = [&](Vec3 pos, double r, int side) {
-      if (grid.overlaps(pos, r, c.glued)) return;
+      if (grid.overlaps(pos, r, c.glued)) throw std::logic_error("cell: glued grains overlap");
       ParticleSpec p;
       p.id = next_id++;
       p.material = s.material;
@@ -83,17 +83,25 @@ CellLayout build_cell(const CellSpec& s) {
       c.glued.push_back(p);
       c.glued_side.push_back(side);
     };
+    // Each grain lies inside its own slot of at least dmax x dmax (jittered by the room its
+    // diameter leaves), so no two overlap. The floor's slots are laid per half: wall A's rows fill
+    // [0, Ly/2] and wall B's [Ly/2, Ly], so no glued grain straddles the split (PHYSICS.md §3):
+    // a grain of A has y + r <= Ly/2 and one of B y - r >= Ly/2, and since |y_A - y_B| >= r_A +
+    // r_B no pair of opposite walls can overlap at any x offset while they shear past each other.
     const int nx = std::max(1, int(c.lx / dmax));
     const double sx = c.lx / nx;
-    const int ny = std::max(1, int(c.ly / dmax));
-    const double sy = c.ly / ny;
-    for (int a = 0; a < ny; ++a)
-      for (int b = 0; b < nx; ++b) {
-        const double r = 0.5 * diameter();
-        const double y = std::clamp((a + 0.5) * sy + (sy - 2 * r) * (u01(rng) - 0.5), r, c.ly - r);
-        const double x = (b + 0.5) * sx + (sx - 2 * r) * (u01(rng) - 0.5);
-        glue({x, y, r}, r, y < 0.5 * c.ly ? -1 : 1);
-      }
+    const double half = 0.5 * c.ly;
+    const int ny = std::max(1, int(half / dmax));  // rows per half
+    const double sy = half / ny;
+    for (int side : {-1, 1})
+      for (int a = 0; a < ny; ++a)
+        for (int b = 0; b < nx; ++b) {
+          const double r = 0.5 * diameter();
+          const double y0 = side < 0 ? 0.0 : half;  // the half's lower edge
+          const double y = y0 + (a + 0.5) * sy + (sy - 2 * r) * (u01(rng) - 0.5);
+          const double x = (b + 0.5) * sx + (sx - 2 * r) * (u01(rng) - 0.5);
+          glue({x, y, r}, r, side);
+        }
     const int nz = std::max(1, int((c.lz - dmax) / dmax));
     for (int side : {-1, 1})
       for (int a = 0; a < nz; ++a)

@@ -97,10 +97,10 @@ void check_cell_size(const Reader& r, const CellSpec& c, const SceneLimits& limi
                        "diameter_max{}), got {:g}",
                        min_width, c.rough_walls ? " between the glued wall layers" : "",
                        c.size_dp[1]));
-  // As build_cell counts: a jittered square layer of pitch diameter_max on the bottom and both
-  // side walls, and the bed's volume over the mean volume of a uniform diameter.
+  // As build_cell counts: a jittered square layer of pitch diameter_max on each half of the
+  // bottom and on both side walls, and the bed's volume over the mean volume of a uniform diameter.
   const double nx = std::max(1.0, std::floor(c.size_dp[0] / b));
-  const double glued = c.rough_walls ? nx * std::max(1.0, std::floor(c.size_dp[1] / b)) +
+  const double glued = c.rough_walls ? 2 * nx * std::max(1.0, std::floor(0.5 * c.size_dp[1] / b)) +
                                            2 * nx * std::max(1.0, std::floor(c.size_dp[2] / b - 1))
                                      : 0.0;
   const double mean_d3 = b - a > 1e-9 ? (b * b * b * b - a * a * a * a) / (4 * (b - a)) : a * a * a;

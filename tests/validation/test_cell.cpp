@@ -1,9 +1,11 @@
 // The generated split-bottom shear cell (PHYSICS.md §1, §3; issue 3): particle count from the
-// packing efficiency, no initial overlaps, diameters within bounds, a deposited bed of solid
-// fraction 0.55–0.64, bottom grains dragged along by their plates, reproducible deposition.
+// packing efficiency, no initial overlaps, diameters within bounds, glued floor grains inside
+// their half of the split bottom, a deposited bed of solid fraction 0.55–0.64, bottom grains
+// dragged along by their plates, reproducible deposition.
 #include <gtest/gtest.h>
 
 #include <cmath>
+#include <string>
 #include <cstring>
 #include <numbers>
 
@@ -38,6 +40,10 @@ Scene ci_cell(const std::vector<std::string>& sets = {}) { return parse_scene(kC
 
 double sphere_volume(double r) { return 4.0 / 3.0 * std::numbers::pi * r * r * r; }
 
+std::string fmt_cell(double lx, int ly) {
+  return "Lx = " + std::to_string(lx) + " d_p, Ly = " + std::to_string(ly) + " d_p";
+}
+
 }  // namespace
 
 TEST(Cell, GeneratedBedHasTheRequestedVolumeNoOverlapsAndBoundedDiameters) {
@@ -70,6 +76,55 @@ TEST(Cell, GeneratedBedHasTheRequestedVolumeNoOverlapsAndBoundedDiameters) {
     }
   EXPECT_FALSE(s.glued_a.empty());
   EXPECT_FALSE(s.glued_b.empty());
+}
+
+TEST(Cell, GluedFloorGrainsStayInTheirHalfAndNeverOverlap) {
+  // Every Ly from 10 to 80 d_p (odd and even row counts alike), at a few Lx: each glued grain
+  // belongs to the wall of its half and lies inside it (y + r <= Ly/2 for wall A, y - r >= Ly/2
+  // for B: none straddles the split, PHYSICS.md §3), and no two glued grains overlap at any
+  // moment of shear. Grains of one wall move together, so a same-wall pair keeps its periodic
+  // distance; grains of opposite walls slide past each other along x, so over all x offsets their
+  // closest approach is sqrt(dy^2 + dz^2), which must reach r_i + r_j. Also each half's floor
+  // has as many grains as the other (rows of the same count).
+  int cells = 0;
+  for (double lx : {5.0, 10.0, 20.0})
+    for (int ly = 10; ly <= 80; ++ly) {
+      CellSpec c;
+      c.size_dp = {lx, static_cast<double>(ly), 6};
+      c.fill_height_dp = 1;  // the bed is not under test
+      c.seed = static_cast<std::uint64_t>(ly);
+      const CellLayout cell = build_cell(c);
+      SCOPED_TRACE(fmt_cell(lx, ly));
+      const double half = 0.5 * cell.ly;
+      const auto& g = cell.glued;
+      ASSERT_EQ(g.size(), cell.glued_side.size());
+      std::size_t floor_a = 0, floor_b = 0;
+      for (std::size_t i = 0; i < g.size(); ++i) {
+        const double y = g[i].position.y, r = g[i].radius;
+        const int side = cell.glued_side[i];
+        ASSERT_TRUE(side == -1 || side == 1);
+        if (side < 0)
+          ASSERT_LE(y + r, half) << "a grain of wall A reaches across the split, grain " << i;
+        else
+          ASSERT_GE(y - r, half) << "a grain of wall B reaches across the split, grain " << i;
+        if (g[i].position.z - r < 0.5 * c.diameter_max) (side < 0 ? floor_a : floor_b) += 1;
+      }
+      EXPECT_EQ(floor_a, floor_b);
+      EXPECT_GT(floor_a, 0u);
+      for (std::size_t i = 0; i < g.size(); ++i)
+        for (std::size_t j = i + 1; j < g.size(); ++j) {
+          Vec3 d = g[i].position - g[j].position;
+          const double s = g[i].radius + g[j].radius;
+          if (cell.glued_side[i] == cell.glued_side[j]) {
+            d.x -= cell.lx * std::nearbyint(d.x / cell.lx);
+            ASSERT_GE(norm(d), s) << "same wall, grains " << i << " " << j;
+          } else {
+            ASSERT_GE(std::hypot(d.y, d.z), s) << "opposite walls, grains " << i << " " << j;
+          }
+        }
+      ++cells;
+    }
+  EXPECT_EQ(cells, 3 * 71);
 }
 
 TEST(Cell, DepositionIsReproducibleAndSettlesToARandomPacking) {
