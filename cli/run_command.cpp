@@ -358,6 +358,10 @@ int run_command(const RunOptions& o) {
           StateArchive ar = read_checkpoint(file);
           if (ar.string("run/scene_text") != scene.text) {
             std::fprintf(stderr, "wetdem: %s holds another scene: not resumed from\n", file.c_str());
+          } else if (scene.cell && !ar.has("deposition/rms_speed")) {
+            // Before the per-half floor rows and the rms/drift criterion: another cell.
+            std::fprintf(stderr, "wetdem: %s was written by an older wetdem (another cell layout): not resumed from\n",
+                         file.c_str());
           } else if (static_cast<int>(ar.scalar("run/threads")) != o.threads) {
             std::fprintf(stderr,
                          "wetdem: %s was written with %d threads, not %d (results would differ): "
@@ -450,6 +454,8 @@ int run_command(const RunOptions& o) {
     const std::size_t n_particles = sys->free_particles();
     SignalGuard guard;
     DepositionResult dep;
+    std::optional<DepositionMonitor> dep_monitor;
+    if (scene.cell) dep_monitor.emplace(scene);
     double dep_wall = 0, shear_wall_before = 0;
     long steps_done = n_steps;
 
@@ -467,8 +473,12 @@ int run_command(const RunOptions& o) {
       ar.put("run/shear_wall", shear_wall);
       ar.put("deposition/duration", dep.duration);
       ar.put("deposition/steps", static_cast<double>(dep.steps));
-      ar.put("deposition/kinetic_energy", dep.kinetic_energy_per_particle);
+      ar.put("deposition/rms_speed", dep.last.rms_speed);
+      ar.put("deposition/height_drift", dep.last.height_drift);
+      ar.put("deposition/kinetic_energy", dep.last.kinetic_energy);
       ar.put("deposition/settled", dep.settled ? 1.0 : 0.0);
+      // The drift check's history: a resumed deposition judges the same window.
+      if (phase == 0 && dep_monitor) dep_monitor->save_state(ar, "deposition/monitor/");
       for (std::size_t q = 0; q < traces.size(); ++q) ar.put(fmt::format("trace/{}", q), traces[q].rows);
       if (phase == 1) {
         if (series) series->save_state(ar, "series/");
@@ -533,8 +543,11 @@ int run_command(const RunOptions& o) {
       shear_wall_before = resume->scalar("run/shear_wall");
       dep.duration = resume->scalar("deposition/duration");
       dep.steps = static_cast<long>(resume->scalar("deposition/steps"));
-      dep.kinetic_energy_per_particle = resume->scalar("deposition/kinetic_energy");
+      dep.last.rms_speed = resume->scalar("deposition/rms_speed");
+      dep.last.height_drift = resume->scalar("deposition/height_drift");
+      dep.last.kinetic_energy = resume->scalar("deposition/kinetic_energy");
       dep.settled = resume->scalar("deposition/settled") != 0;
+      if (resume_phase == 0 && dep_monitor) dep_monitor->restore_state(*resume, "deposition/monitor/");
       for (std::size_t q = 0; q < traces.size(); ++q) traces[q].rows = resume->get(fmt::format("trace/{}", q));
       if (!o.quiet)
         std::fprintf(stderr, "wetdem: resuming from %s: %s at t = %.6g s (attempt %d)\n", ckpt_file.c_str(),
@@ -554,21 +567,26 @@ int run_command(const RunOptions& o) {
       const auto td = Clock::now();
       const double dep_wall_before = dep_wall;
       HealthGuard dep_guard(scene, *sys, c.deposition_dt);
-      dep = deposit(*sys, scene, [&](const System& s, double ke) {
+      dep = deposit(*sys, scene, *dep_monitor, [&](const System& s, const DepositionCheck& q) {
         dep_wall = dep_wall_before + std::chrono::duration<double>(Clock::now() - td).count();
         if (g_signal) throw interrupted(0, s.step_count(), 0);
         if (const auto f = dep_guard.check(s)) throw std::runtime_error("deposition " + *f);
         if (checkpoint_due()) checkpoint(0, s.step_count(), 0);
         status("deposition", s.time(), s.time() / c.deposition_max_duration);
-        pd.set_extra(fmt::format("  KE {:.2g} J/particle (until {:.2g})", ke, c.until_kinetic_energy));
+        pd.set_extra(fmt::format("  v_rms {:.2g} (until {:.2g}) sqrt(g d_p), drift {} (until {:.2g}) d_p/s",
+                                 q.rms_speed, c.until_rms_speed,
+                                 std::isfinite(q.height_drift) ? fmt::format("{:.2g}", q.height_drift) : "-",
+                                 c.until_height_drift));
         pd.update(s.step_count(), s.time());
       });
       pd.finish();
       dep_wall = dep_wall_before + std::chrono::duration<double>(Clock::now() - td).count();
       if (!o.quiet)
-        std::fprintf(stderr, "wetdem: deposition %s after %.4g s (%ld steps, %.3g s wall): %.3g J per particle\n",
-                     dep.settled ? "settled" : "stopped at max_duration", dep.duration, dep.steps,
-                     dep_wall, dep.kinetic_energy_per_particle);
+        std::fprintf(stderr,
+                     "wetdem: deposition %s after %.4g s (%ld steps, %.3g s wall): v_rms %.3g "
+                     "sqrt(g d_p), height drift %.3g d_p/s\n",
+                     dep.settled ? "settled" : "NOT settled (stopped at max_duration)", dep.duration,
+                     dep.steps, dep_wall, dep.last.rms_speed, dep.last.height_drift);
       start_shear(*sys, scene);
       for (auto& t : traces) {
         t.rows.clear();
@@ -732,7 +750,11 @@ int run_command(const RunOptions& o) {
       rf.set_attribute("/deposition", "duration", dep.duration);
       rf.set_attribute("/deposition", "steps", static_cast<std::int64_t>(dep.steps));
       rf.set_attribute("/deposition", "settled", static_cast<std::int64_t>(dep.settled));
-      rf.set_attribute("/deposition", "kinetic_energy_per_particle", dep.kinetic_energy_per_particle);
+      rf.set_attribute("/deposition", "rms_speed", dep.last.rms_speed);  // in sqrt(g d_p)
+      rf.set_attribute("/deposition", "height_drift", dep.last.height_drift);  // d_p/s
+      rf.set_attribute("/deposition", "until_rms_speed", scene.cell->until_rms_speed);
+      rf.set_attribute("/deposition", "until_height_drift", scene.cell->until_height_drift);
+      rf.set_attribute("/deposition", "kinetic_energy_per_particle", dep.last.kinetic_energy);
       rf.set_attribute("/deposition", "wall_seconds", dep_wall);
       rf.set_attribute("/cell", "mobile_particles", static_cast<std::int64_t>(n_particles));
       rf.set_attribute("/cell", "glued_particles",

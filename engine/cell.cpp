@@ -1,9 +1,11 @@
 #include "engine/cell.hpp"
 
+#include "engine/state.hpp"
 #include "engine/system.hpp"
 
 #include <algorithm>
 #include <cmath>
+#include <limits>
 #include <numbers>
 #include <random>
 #include <stdexcept>
@@ -177,8 +179,83 @@ CellLayout build_cell(const CellSpec& s) {
   return c;
 }
 
-DepositionResult deposit(System& sys, const Scene& scene,
-                         const std::function<void(const System&, double)>& progress) {
+DepositionMonitor::DepositionMonitor(const Scene& scene) {
+  const CellSpec& c = *scene.cell;
+  d_ = 0.5 * (c.diameter_min + c.diameter_max);
+  g_ = norm(scene.gravity);
+  until_rms_ = c.until_rms_speed;
+  until_drift_ = c.until_height_drift;
+  // The bed starts at rest, so it is not "calm" before it has fallen: no check before the free
+  // fall time from the top of the inserted region. Taken from the scene's insertion positions
+  // (glued grains included), which a resumed deposition sees as the first one did.
+  double z_top = 0;
+  for (const ParticleSpec& p : scene.particles) z_top = std::max(z_top, p.position.z);
+  t_fall_ = g_ > 0 ? std::sqrt(2.0 * z_top / g_) : 0.0;
+  // Without gravity nothing settles (the rms criterion cannot hold): a one-check window.
+  const double window = g_ > 0 ? kDepositionWindow * std::sqrt(d_ / g_) : 0.0;
+  const double check = kDepositionCheckSteps * c.deposition_dt;
+  window_steps_ = kDepositionCheckSteps * std::max(1L, std::lround(std::ceil(window / check)));
+}
+
+const DepositionCheck& DepositionMonitor::check(const System& sys) {
+  const double step = static_cast<double>(sys.step_count());
+  const Particles& p = sys.particles();
+  double v2 = 0, z = 0, n = 0;
+  for (std::size_t i = 0; i < p.size(); ++i) {
+    if (p.fixed[i]) continue;
+    v2 += norm2(p.v[i]);
+    z += p.x[i].z;
+    n += 1;
+  }
+  n = std::max(1.0, n);
+  DepositionCheck& c = last_;
+  c.time = sys.time();
+  c.rms_speed = g_ > 0 ? std::sqrt(v2 / n) / std::sqrt(g_ * d_) : std::numeric_limits<double>::infinity();
+  c.mean_height = z / n / d_;
+  c.kinetic_energy = sys.kinetic_energy() / n;
+  // Repeated at the step of the last check (a deposition resumed there): nothing new to record.
+  if (steps_.empty() || steps_.back() != step) {
+    steps_.push_back(step);
+    heights_.push_back(c.mean_height);
+  }
+  // Keep the checks of the last window: the oldest is the window's start once it is full.
+  std::size_t drop = 0;
+  while (drop < steps_.size() && steps_[drop] < step - static_cast<double>(window_steps_)) ++drop;
+  steps_.erase(steps_.begin(), steps_.begin() + static_cast<std::ptrdiff_t>(drop));
+  heights_.erase(heights_.begin(), heights_.begin() + static_cast<std::ptrdiff_t>(drop));
+  const bool full = step - steps_.front() == static_cast<double>(window_steps_);
+  c.height_drift = full ? std::abs(heights_.back() - heights_.front()) /
+                              (static_cast<double>(window_steps_) * sys.dt())
+                        : std::numeric_limits<double>::quiet_NaN();
+  c.settled = c.time >= t_fall_ && c.rms_speed < until_rms_ && full && c.height_drift < until_drift_;
+  return c;
+}
+
+void DepositionMonitor::save_state(StateArchive& ar, const std::string& prefix) const {
+  ar.put(prefix + "steps", steps_);
+  ar.put(prefix + "heights", heights_);
+  ar.put(prefix + "window_steps", static_cast<double>(window_steps_));
+}
+
+void DepositionMonitor::restore_state(const StateArchive& ar, const std::string& prefix) {
+  const std::vector<double>& steps = ar.get(prefix + "steps");
+  const std::vector<double>& heights = ar.get(prefix + "heights");
+  if (steps.size() != heights.size() ||
+      ar.scalar(prefix + "window_steps") != static_cast<double>(window_steps_))
+    throw std::runtime_error("checkpoint: the deposition history is not of this scene");
+  steps_ = steps;
+  heights_ = heights;
+}
+
+DepositionResult deposit(System& sys, const Scene& scene, const DepositionProgress& progress) {
+  if (sys.step_count() != 0)
+    throw std::logic_error("deposit: a deposition in progress needs its DepositionMonitor");
+  DepositionMonitor monitor(scene);
+  return deposit(sys, scene, monitor, progress);
+}
+
+DepositionResult deposit(System& sys, const Scene& scene, DepositionMonitor& monitor,
+                         const DepositionProgress& progress) {
   const CellSpec& c = *scene.cell;
   DepositionResult r;
   // A system at step 0 starts the deposition; one restored from a checkpoint taken during it
@@ -191,30 +268,23 @@ DepositionResult deposit(System& sys, const Scene& scene,
         "deposit: the system is past step 0 but not at the deposition time step: not a "
         "deposition in progress");
   }
-  const double n_free = static_cast<double>(std::max<std::size_t>(1, sys.free_particles()));
   const long max_steps = std::lround(c.deposition_max_duration / c.deposition_dt);
-  // The bed starts at rest, so it is not "calm" before it has fallen: no check before the free
-  // fall time from the top of the inserted region. Taken from the scene's insertion positions
-  // (glued grains included), which a resumed deposition sees as the first one did.
-  double z_top = 0;
-  for (const ParticleSpec& p : scene.particles) z_top = std::max(z_top, p.position.z);
-  const double g = std::max(1e-12, norm(scene.gravity));
-  const double t_fall = std::sqrt(2.0 * z_top / g);
   auto finished = [&] {
-    r.kinetic_energy_per_particle = sys.kinetic_energy() / n_free;
-    r.settled = sys.time() >= t_fall && r.kinetic_energy_per_particle < c.until_kinetic_energy;
+    r.last = monitor.check(sys);
+    r.settled = r.last.settled;
     return r.settled || sys.step_count() >= max_steps;
   };
   // Checks fall on multiples of kDepositionCheckSteps of the absolute step count, so a resumed
   // deposition checks (and stops) where the uninterrupted one does. Resumed at a check, that
-  // check is repeated (progress is not called for it again: its caller has seen it).
+  // check is repeated (the monitor records nothing new; progress is not called for it again: its
+  // caller has seen it).
   const long s0 = sys.step_count();
   bool done = s0 > 0 && (s0 % kDepositionCheckSteps == 0 || s0 >= max_steps) && finished();
   while (!done) {
     const long s = sys.step_count();
     sys.run(std::min(kDepositionCheckSteps - s % kDepositionCheckSteps, max_steps - s));
     done = finished();
-    if (progress) progress(sys, r.kinetic_energy_per_particle);
+    if (progress) progress(sys, r.last);
   }
   r.duration = sys.time();
   r.steps = sys.step_count();

@@ -48,7 +48,11 @@ struct CellSpec {
   bool rough_walls = true;           // glued grains on both L-shaped walls; false: flat walls
   std::uint64_t seed = 1;
   double deposition_max_duration = 2.0;  // s
-  double until_kinetic_energy = 1e-9;    // J per mobile particle: shear starts below this
+  // Shear starts when the bed is at rest (PHYSICS.md §3, engine/cell.hpp): the mobile grains' rms
+  // speed below until_rms_speed sqrt(g d_p) and their mean height drifting by less than
+  // until_height_drift d_p/s. Defaults measured on the demo cell (configs/README.md).
+  double until_rms_speed = 0.01;
+  double until_height_drift = 0.01;      // d_p/s
   double deposition_dt = 0;              // s (resolved: the deposition bound unless given)
 };
 

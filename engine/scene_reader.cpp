@@ -51,7 +51,9 @@ const std::map<std::string_view, Keys> kTableKeys{
     {"cell",
      {"size_dp", "fill_height_dp", "packing_efficiency", "diameter_min", "diameter_max", "v_shear",
       "material", "walls", "seed", "deposition"}},
-    {"cell.deposition", {"max_duration", "until_kinetic_energy", "dt"}},
+    // until_kinetic_energy: removed (refused with a message naming its replacements).
+    {"cell.deposition", {"max_duration", "until_rms_speed", "until_height_drift", "dt",
+                         "until_kinetic_energy"}},
     {"output.trace", {"particle", "every"}},
 };
 
@@ -471,7 +473,13 @@ Scene build(const toml::table& root, const std::string& file, const SceneLimits&
     if (const toml::table* dep_t = table_of(r, "deposition")) {
       const Reader d = sub(*dep_t, "cell.deposition", false);
       c.deposition_max_duration = d.number("max_duration", c.deposition_max_duration, kPositive);
-      c.until_kinetic_energy = d.number("until_kinetic_energy", c.until_kinetic_energy, kPositive);
+      if (const toml::node* old = d.node("until_kinetic_energy"))
+        d.fail(*old, "until_kinetic_energy",
+               "removed: a threshold in joules depends on the material; use "
+               "cell.deposition.until_rms_speed (in sqrt(g d_p)) and "
+               "cell.deposition.until_height_drift (in d_p/s)");
+      c.until_rms_speed = d.number("until_rms_speed", c.until_rms_speed, kPositive);
+      c.until_height_drift = d.number("until_height_drift", c.until_height_drift, kPositive);
       deposition_dt = d.maybe_number("dt", kPositive);
       deposition_dt_node = d.node("dt");
     }

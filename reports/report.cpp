@@ -839,6 +839,10 @@ ReportOutcome write_study_report(const ReportOptions& o) {
     flag("snapshots", !d.snapshots.empty());
     std::string status = html_escape(d.run.status);
     if (!d.run.failure.empty()) status += ": " + html_escape(d.run.failure);
+    // A bed stopped by max_duration before it was at rest (PHYSICS.md §3): its shear started
+    // from a compacting bed, so its A/A0 is suspect.
+    const bool unsettled = d.done() && res("deposition_settled") == 0;
+    if (unsettled) status += " <span class=\"fail\">deposition not settled</span>";
     body += fmt::format(
         "<tr><td><code>{}</code></td><td>{:.4g}</td><td>{:g}</td><td>{:g}</td><td>{:g}</td><td "
         "class=\"{}\">{}</td><td>{}</td><td>{}</td><td>{}</td><td>{}</td><td>{}</td><td>{}</td></"

@@ -163,7 +163,8 @@ std::string canonical_scene(const Scene& s) {
     w.line("cell.walls", c.rough_walls ? "\"rough\"" : "\"flat\"");
     w.line("cell.seed", fmt::format("{}", c.seed));
     w.number("cell.deposition.max_duration", c.deposition_max_duration);
-    w.number("cell.deposition.until_kinetic_energy", c.until_kinetic_energy);
+    w.number("cell.deposition.until_rms_speed", c.until_rms_speed);
+    w.number("cell.deposition.until_height_drift", c.until_height_drift);
     w.number("cell.deposition.dt", c.deposition_dt);
   } else {
     w.line("cell", "none");

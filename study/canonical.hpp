@@ -31,7 +31,7 @@
 
 namespace wetdem {
 
-inline constexpr int kCanonicalVersion = 1;
+inline constexpr int kCanonicalVersion = 2;  // 2: deposition until rms speed and height drift
 
 std::string canonical_scene(const Scene& scene);
 

@@ -219,6 +219,12 @@ scene "~scene: dt above the stability bound" drop.toml "dt = 1e-6" "dt = 1e-3" \
   "wetdem: v.toml:2:6: simulation.dt: 0.001 s is above the stability bound [0-9].[0-9][0-9]e-06 s (t_c,min/50 at 0.2 m/s); use dt <= [0-9].[0-9][0-9]e-06"
 scene "~scene: deposition dt above its bound" cell.toml "max_duration = 0.001" "max_duration = 0.001
 dt = 1e-4" "wetdem: v.toml:21:6: cell.deposition.dt: 0.0001 s is above the stability bound 1.[0-9]*e-06 s (t_c,min/50 at 0.[0-9]* m/s); use dt <= 1.[0-9]*e-06"
+removed="removed: a threshold in joules depends on the material; use cell.deposition.until_rms_speed (in sqrt(g d_p)) and cell.deposition.until_height_drift (in d_p/s)"
+scene "scene: the removed kinetic-energy criterion" cell.toml "max_duration = 0.001" "max_duration = 0.001
+until_kinetic_energy = 1e-9" "wetdem: v.toml:21:24: cell.deposition.until_kinetic_energy: $removed"
+scene "scene: --set of the removed kinetic-energy criterion" cell.toml "" "" \
+  "wetdem: --set cell.deposition.until_kinetic_energy=1e-9: cell.deposition.until_kinetic_energy: $removed" \
+  --set cell.deposition.until_kinetic_energy=1e-9
 scene "scene: no stable time step" cell.toml "v_shear = 0.016" "v_shear = 1e300" \
   "wetdem: v.toml:1:1: simulation.dt: no stable time step: the stability bound is 0 s (t_c,min/50 at 1e+300 m/s); a size, density, modulus or speed is out of range"
 scene "scene: too many steps" drop.toml "duration = 0.001" "duration = 1e300" \

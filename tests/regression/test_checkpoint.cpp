@@ -104,7 +104,6 @@ material = "beads"
 seed = 5
 [cell.deposition]
 max_duration = 0.5
-until_kinetic_energy = 1e-9
 )";
 
 class CheckpointTest : public ::testing::Test {
@@ -293,23 +292,30 @@ TEST_F(CheckpointTest, RestartRightAfterARebuildAndAtStepZero) {
 }
 
 TEST_F(CheckpointTest, InterruptedDepositionResumesToTheSameBed) {
-  // The uninterrupted deposition saves a checkpoint at its 4th progress check (as `wetdem run`
-  // does before it stops on a signal) and keeps the state of its last check. Resumed from the
-  // 4th, deposit() runs the remaining checks to the same bed and result; resumed from the last,
-  // it stops at once with that result.
+  // The uninterrupted deposition saves a checkpoint (the System and the deposition monitor's
+  // height history, as `wetdem run` does before it stops on a signal) at its 4th progress check,
+  // and keeps those of its last three checks. Resumed from the 4th (the window not yet full) or
+  // from two checks before the end (the drift judged on the saved history), deposit() runs the
+  // remaining checks to the same bed and result; resumed from the last, it stops at once with
+  // that result. Resumed without the history, it would stop later: the state is needed.
   const Scene s = parse_scene(kSmallCell, "small-cell");
   ASSERT_TRUE(s.cell);
   System straight(s, 1);
+  DepositionMonitor monitor(s);
   int checks = 0;
-  StateArchive last;
+  std::vector<StateArchive> recent;  // the last three checks' states, oldest first
   const std::string mid_file = path("deposition.h5");
-  const DepositionResult r = deposit(straight, s, [&](const System& sys, double) {
+  const DepositionResult r = deposit(straight, s, monitor, [&](const System& sys, const DepositionCheck&) {
     ++checks;
-    last = saved(sys);
-    if (checks == 4) write_checkpoint(mid_file, last, {{"phase", "deposition"}});
+    StateArchive ar = saved(sys);
+    monitor.save_state(ar, "deposition/");
+    if (checks == 4) write_checkpoint(mid_file, ar, {{"phase", "deposition"}});
+    recent.push_back(std::move(ar));
+    if (recent.size() > 3) recent.erase(recent.begin());
   });
-  ASSERT_TRUE(r.settled) << "KE/particle " << r.kinetic_energy_per_particle;
-  ASSERT_GT(checks, 6);
+  ASSERT_TRUE(r.settled) << "rms " << r.last.rms_speed << " drift " << r.last.height_drift;
+  ASSERT_GT(static_cast<long>(checks), monitor.window_steps() / kDepositionCheckSteps + 3)
+      << "the window fills before the end";
   EXPECT_EQ(r.steps % kDepositionCheckSteps, 0);
   EXPECT_EQ(read_checkpoint_attributes(mid_file).at("phase"), "deposition");
 
@@ -317,31 +323,51 @@ TEST_F(CheckpointTest, InterruptedDepositionResumesToTheSameBed) {
     EXPECT_EQ(q.steps, r.steps);
     EXPECT_EQ(q.duration, r.duration);
     EXPECT_EQ(q.settled, r.settled);
-    EXPECT_EQ(q.kinetic_energy_per_particle, r.kinetic_energy_per_particle);
+    EXPECT_EQ(q.last.rms_speed, r.last.rms_speed);
+    EXPECT_EQ(q.last.mean_height, r.last.mean_height);
+    EXPECT_EQ(q.last.height_drift, r.last.height_drift);
+    EXPECT_EQ(q.last.kinetic_energy, r.last.kinetic_energy);
   };
-  {
-    SCOPED_TRACE("resumed at check 4");
+  struct Case {
+    const char* name;
+    StateArchive ar;
+    int more;  // progress calls after the resume
+  };
+  const std::vector<Case> cases{{"resumed at check 4", read_checkpoint(mid_file), checks - 4},
+                                {"resumed two checks before the end",
+                                 round_trip(recent.front(), path("late.h5")), 2},
+                                {"resumed at the last check",
+                                 round_trip(recent.back(), path("last.h5")), 0}};
+  for (const Case& c : cases) {
+    SCOPED_TRACE(c.name);
     System resumed(s, 1);
-    resumed.restore_state(read_checkpoint(mid_file));
-    EXPECT_EQ(resumed.step_count(), 4 * kDepositionCheckSteps);
+    resumed.restore_state(c.ar);
+    DepositionMonitor m(s);
+    m.restore_state(c.ar, "deposition/");
     int more = 0;
-    expect_same_result(deposit(resumed, s, [&](const System&, double) { ++more; }));
-    EXPECT_EQ(more, checks - 4) << "progress resumes with the next check";
+    expect_same_result(deposit(resumed, s, m, [&](const System&, const DepositionCheck&) { ++more; }));
+    EXPECT_EQ(more, c.more) << "progress resumes with the next check";
     expect_identical(straight, resumed);
   }
   {
-    SCOPED_TRACE("resumed at the last check");
+    SCOPED_TRACE("resumed two checks before the end without the height history");
     System resumed(s, 1);
-    resumed.restore_state(round_trip(last, path("last.h5")));
-    int more = 0;
-    expect_same_result(deposit(resumed, s, [&](const System&, double) { ++more; }));
-    EXPECT_EQ(more, 0);
-    expect_identical(straight, resumed);
+    resumed.restore_state(recent.front());
+    DepositionMonitor fresh(s);
+    const DepositionResult q = deposit(resumed, s, fresh);
+    EXPECT_GT(q.steps, r.steps) << "the drift window must refill: a later stop";
+  }
+  // The deposition call without a monitor refuses a system past step 0.
+  {
+    System resumed(s, 1);
+    resumed.restore_state(recent.front());
+    EXPECT_THROW(deposit(resumed, s), std::logic_error);
   }
   // A shear-phase state is not a deposition in progress.
   start_shear(straight, s);
   straight.run(10);
-  EXPECT_THROW(deposit(straight, s), std::logic_error);
+  DepositionMonitor other(s);
+  EXPECT_THROW(deposit(straight, s, other), std::logic_error);
 }
 
 TEST_F(CheckpointTest, CheckpointOfAnotherSceneIsRefused) {

@@ -33,6 +33,7 @@ struct FakeRun {
   double bond, gamma, rho_p, v_shear;
   double slope;               // A/A0 = 1 + slope t
   std::vector<double> pairs;  // (bo_local, phi) of the band cells
+  bool settled = true;        // deposition at rest before max_duration
 };
 
 // A study directory with these runs, all done, each with a series and a 3 x 2 field window.
@@ -77,6 +78,7 @@ class StudyDir {
       rf.set_attribute("/fields/0", "band_pairs_cells", "band and bulk");  // as wetdem run writes
       rf.set_attribute("/fields/0", "t0", 0.5);
       rf.set_attribute("/fields/0", "t1", 1.0);
+      rf.set_attribute("/deposition", "settled", static_cast<std::int64_t>(f.settled));
       rf.commit();
     }
   }
@@ -126,6 +128,24 @@ TEST(Report, EqualBondRunsAreComparedAndGetAVerdict) {
   // The study file's text, escaped; the run host.
   EXPECT_NE(h.find("name = &quot;fake&quot; # &lt;b&gt;&amp;"), std::string::npos);
   EXPECT_NE(h.find("testhost"), std::string::npos);
+}
+
+TEST(Report, AnUnsettledDepositionIsMarkedInTheRunTable) {
+  // A run whose deposition stopped at max_duration (deposition_settled = 0) carries a visible
+  // mark in its row of the run table; a settled one does not.
+  FakeRun calm{"calm000000000000", 0, 0, 2000, 0.016, 0.0, {0, 0.60, 0, 0.61, 0, 0.59}};
+  FakeRun busy{"busy000000000000", 0, 0, 850, 0.016, 0.0, {0, 0.60, 0, 0.61, 0, 0.59}};
+  busy.settled = false;
+  const StudyDir d({calm, busy});
+  d.report();
+  const std::string h = d.html();
+  const std::string mark = "deposition not settled";
+  const std::size_t at = h.find(mark);
+  ASSERT_NE(at, std::string::npos);
+  EXPECT_EQ(h.find(mark, at + 1), std::string::npos) << "one mark, for the one unsettled run";
+  const std::size_t row = h.rfind("<tr>", at);
+  EXPECT_NE(h.substr(row, at - row).find("busy000000000000"), std::string::npos)
+      << "the mark is in the unsettled run's row";
 }
 
 TEST(Report, ImpossibleFitsSayWhyAndPrintNoNumber) {

@@ -574,7 +574,8 @@ TEST(Canonical, AnySingleChangeIsANewId) {
       {"output.series.strips=13"},
       {"output.snapshots.times=[0.5]"},
       {"output.fields.every=0.01", "output.fields.window=[0, 1]"},
-      {"cell.deposition.until_kinetic_energy=1e-11"},
+      {"cell.deposition.until_rms_speed=0.02"},
+      {"cell.deposition.until_height_drift=0.02"},
       {"simulation.sort=true"},
       {"simulation.skin=1e-4"}};
   std::set<std::string> ids{base};
@@ -595,7 +596,7 @@ TEST(Canonical, AnySingleChangeIsANewId) {
 // last bits of the generated bed). It changes, deliberately, when the canonical form changes (then
 // increase kCanonicalVersion and update this string) or when configs/ci.toml changes.
 TEST(Canonical, StableIdOfTheCiCell) {
-  EXPECT_EQ(run_id(load_scene(ci_scene())), "415000c6cb2fba6e");
+  EXPECT_EQ(run_id(load_scene(ci_scene())), "97a8d774ac42d850");
 }
 
 TEST(Canonical, Fnv1a) {

@@ -1,10 +1,12 @@
 // The generated split-bottom shear cell (PHYSICS.md §1, §3; issue 3): particle count from the
 // packing efficiency, no initial overlaps, diameters within bounds, glued floor grains inside
 // their half of the split bottom, a deposited bed of solid fraction 0.55–0.64, bottom grains
-// dragged along by their plates, reproducible deposition.
+// dragged along by their plates, reproducible deposition stopping on a material-independent
+// criterion.
 #include <gtest/gtest.h>
 
 #include <cmath>
+#include <map>
 #include <string>
 #include <cstring>
 #include <numbers>
@@ -127,12 +129,102 @@ TEST(Cell, GluedFloorGrainsStayInTheirHalfAndNeverOverlap) {
   EXPECT_EQ(cells, 3 * 71);
 }
 
+TEST(Cell, DepositionStopsOnTheRmsSpeedAndTheHeightDrift) {
+  // The criterion of PHYSICS.md §3, against the test's own measurement of the bed at each check:
+  // rms speed of the mobile grains in sqrt(g d_p), their mean height in d_p, and its drift over
+  // the window (the heights `window_steps` apart); the deposition stops at the first check where
+  // the free-fall time has passed, both are below their thresholds and the window is full.
+  const Scene s = ci_cell();
+  const double d = 0.5 * (0.83e-3 + 1.24e-3), g = 9.81;
+  System sys(s, 1);
+  DepositionMonitor monitor(s);
+  const long w = monitor.window_steps();
+  EXPECT_EQ(w % kDepositionCheckSteps, 0);
+  // The window is kDepositionWindow sqrt(d_p/g), rounded up to whole checks.
+  EXPECT_GE(static_cast<double>(w) * s.cell->deposition_dt, kDepositionWindow * std::sqrt(d / g));
+  EXPECT_LT(static_cast<double>(w - kDepositionCheckSteps) * s.cell->deposition_dt,
+            kDepositionWindow * std::sqrt(d / g));
+  // Not before the free-fall time from the top of the inserted region.
+  double z_top = 0;
+  for (const auto& p : s.particles) z_top = std::max(z_top, p.position.z);
+  const double t_fall = std::sqrt(2 * z_top / g);
+  std::map<long, double> height;  // by step
+  int checks = 0, settled_checks = 0;
+  const DepositionResult r = deposit(sys, s, monitor, [&](const System& q, const DepositionCheck& c) {
+    ++checks;
+    const auto& p = q.particles();
+    double v2 = 0, z = 0, n = 0;
+    for (std::size_t i = 0; i < p.size(); ++i)
+      if (!p.fixed[i]) v2 += norm2(p.v[i]), z += p.x[i].z, n += 1;
+    const double rms = std::sqrt(v2 / n) / std::sqrt(g * d), h = z / n / d;
+    height[q.step_count()] = h;
+    EXPECT_NEAR(c.rms_speed, rms, 1e-12 * rms);
+    EXPECT_NEAR(c.mean_height, h, 1e-12 * h);
+    const auto then = height.find(q.step_count() - w);
+    if (then == height.end()) {
+      EXPECT_TRUE(std::isnan(c.height_drift)) << "no drift before the window is full";
+      EXPECT_FALSE(c.settled);
+      return;
+    }
+    const double drift = std::abs(h - then->second) / (static_cast<double>(w) * q.dt());
+    EXPECT_NEAR(c.height_drift, drift, 1e-9 * drift + 1e-15);
+    const bool calm = rms < s.cell->until_rms_speed && drift < s.cell->until_height_drift;
+    EXPECT_EQ(c.settled, calm && q.time() >= t_fall);
+    settled_checks += c.settled;
+  });
+  ASSERT_TRUE(r.settled) << "rms " << r.last.rms_speed << " drift " << r.last.height_drift;
+  EXPECT_EQ(settled_checks, 1) << "it stops at the first calm check";
+  EXPECT_LT(r.last.rms_speed, s.cell->until_rms_speed);
+  EXPECT_LT(r.last.height_drift, s.cell->until_height_drift);
+  std::cout << "deposition settled after " << r.duration << " s, " << checks << " checks: rms "
+            << r.last.rms_speed << " sqrt(g d_p), drift " << r.last.height_drift << " d_p/s\n";
+
+  // Stopped by max_duration first: not settled, and the result says so.
+  const Scene short_pour = ci_cell({"cell.deposition.max_duration=0.05"});
+  System b(short_pour, 1);
+  const DepositionResult rb = deposit(b, short_pour);
+  EXPECT_FALSE(rb.settled);
+  EXPECT_NEAR(rb.duration, 0.05, short_pour.cell->deposition_dt);
+}
+
+TEST(Cell, DepositionCriterionDoesNotDependOnTheMaterial) {
+  // The same grain speeds give the same rms speed (in sqrt(g d_p)) at 850 and 2000 kg/m³ (a
+  // kinetic energy per grain would differ by 2000/850), and so the same verdict.
+  for (double v : {0.001, 0.02}) {
+    std::vector<double> rms;
+    for (const char* rho : {"material.beads.density=850", "material.beads.density=2000"}) {
+      const Scene s = ci_cell({rho});
+      System sys(s, 1);
+      auto& p = sys.particles();
+      for (std::size_t i = 0; i < p.size(); ++i)
+        if (!p.fixed[i]) p.v[i] = {0.6 * v, 0, 0.8 * v};  // |v| = v
+      DepositionMonitor m(s);
+      rms.push_back(m.check(sys).rms_speed);
+    }
+    const double expected = v / std::sqrt(9.81 * 0.5 * (0.83e-3 + 1.24e-3));
+    EXPECT_NEAR(rms[0], expected, 1e-12 * expected);
+    EXPECT_EQ(rms[0], rms[1]);
+  }
+}
+
+TEST(Cell, RemovedKineticEnergyCriterionIsRefusedNamingItsReplacements) {
+  try {
+    ci_cell({"cell.deposition.until_kinetic_energy=1e-9"});
+    FAIL() << "accepted";
+  } catch (const InputError& e) {
+    const std::string m = e.what();
+    EXPECT_NE(m.find("until_rms_speed"), std::string::npos) << m;
+    EXPECT_NE(m.find("until_height_drift"), std::string::npos) << m;
+    EXPECT_EQ(m.find('\n'), std::string::npos) << "one line";
+  }
+}
+
 TEST(Cell, DepositionIsReproducibleAndSettlesToARandomPacking) {
   const Scene s = ci_cell();
   System a(s, 1), b(s, 1);
   const DepositionResult ra = deposit(a, s);
   deposit(b, s);
-  EXPECT_TRUE(ra.settled) << "KE/particle " << ra.kinetic_energy_per_particle;
+  EXPECT_TRUE(ra.settled) << "rms " << ra.last.rms_speed << " drift " << ra.last.height_drift;
   const auto& pa = a.particles();
   const auto& pb = b.particles();
   ASSERT_EQ(pa.size(), pb.size());
@@ -231,7 +323,7 @@ TEST(Cell, BadCellInputIsRefused) {
 TEST(Cell, WallsCarryTheWeightOfASettledBed) {
   // Momentum balance of a bed at rest: the walls push up with the bed's weight. With flat walls
   // all support is in System::wall_forces() (bottoms, and the side walls through friction).
-  // Tolerance 2 %: the bed still vibrates slightly (KE below 1e-9 J per particle).
+  // Tolerance 2 %: the bed may still vibrate slightly.
   const Scene s = ci_cell({"cell.walls=flat"});
   System sys(s, 1);
   const DepositionResult d = deposit(sys, s);
@@ -240,8 +332,8 @@ TEST(Cell, WallsCarryTheWeightOfASettledBed) {
   const auto& p = sys.particles();
   for (std::size_t i = 0; i < p.size(); ++i)
     if (!p.fixed[i]) weight += p.m[i] * 9.81;
-  // "Calm" (KE below 1e-9 J per particle) still leaves a few grains bouncing on top: let the bed
-  // rest another 0.05 s, then average over 2000 steps to smooth the remaining vibration.
+  // Let the settled bed rest another 0.05 s, then average over 2000 steps to smooth any remaining
+  // vibration.
   sys.run(std::lround(0.05 / sys.dt()));
   for (int k = 0; k < 2000; ++k) {
     sys.step();
@@ -316,7 +408,7 @@ TEST(Cell, StressOfASettledBedIsTheWeightAbove) {
 TEST(Cell, DryCiCellKeepsAFlatSurface) {
   // Dry grains do not heave (PHYSICS.md §6: A/A0 ~ 1): the shipped CI cell keeps |A/A0 - 1| below
   // 0.01 (issue 4) over 0.2 s of shear, sampled every 0.04 s. (The narrow CI cell dilates slowly
-  // under shear, Reynolds dilatancy of a band that fills much of it: A/A0 = 1.0104 at 0.3 s.)
+  // under shear, Reynolds dilatancy of a band that fills much of it: A/A0 = 1.005 at 0.3 s.)
   const Scene s = load_scene(std::string(WETDEM_SOURCE_DIR) + "/configs/ci.toml",
                              {"simulation.duration=0.2", "output.series.every=0.04"});
   System sys(s, 1);
