@@ -920,6 +920,10 @@ ReportOutcome write_study_report(const ReportOptions& o) {
     flag("snapshots", !d.snapshots.empty());
     std::string status = html_escape(d.run.status);
     if (!d.run.failure.empty()) status += ": " + html_escape(d.run.failure);
+    // A bed stopped by max_duration before it was at rest (PHYSICS.md §3): its shear started
+    // from a compacting bed, so its A/A0 is suspect.
+    const bool unsettled = d.done() && res("deposition_settled") == 0;
+    if (unsettled) status += " <span class=\"fail\">deposition not settled</span>";
     std::string scene_td;
     for (const std::string& k : scene_keys) {
       const auto it = d.run.scene.find(k);
