@@ -204,22 +204,34 @@ RunData load_run(const std::string& dir, const CatalogueRun& r, const Catalogue&
 // Labels: γ always; ρp and the replica only where they tell the runs of a plot apart.
 struct LabelContext {
   bool rho = false, replica = false;
+  std::vector<std::string> scene;  // swept scene keys whose values differ among the runs
 };
 LabelContext label_context(const std::vector<const RunData*>& runs) {
   std::set<double> rhos;
   std::set<std::int64_t> reps;
-  for (const RunData* r : runs) rhos.insert(r->run.rho_p), reps.insert(r->run.replica);
-  return {rhos.size() > 1, reps.size() > 1};
+  std::map<std::string, std::set<std::string>> values;
+  for (const RunData* r : runs) {
+    rhos.insert(r->run.rho_p), reps.insert(r->run.replica);
+    for (const auto& [k, v] : r->run.scene) values[k].insert(v);
+  }
+  LabelContext c{rhos.size() > 1, reps.size() > 1, {}};
+  for (const auto& [k, v] : values)
+    if (v.size() > 1) c.scene.push_back(k);
+  return c;
 }
 std::string run_label(const RunData& r, LabelContext c) {
   std::string s = fmt::format("γ = {:.4g} N/m", r.run.gamma);
   if (c.rho) s += fmt::format(", ρp = {:g}", r.run.rho_p);
+  for (const std::string& k : c.scene)
+    if (const auto it = r.run.scene.find(k); it != r.run.scene.end()) s += fmt::format(", {} = {}", k, it->second);
   if (c.replica) s += fmt::format(", rep. {}", r.run.replica);
   return s;
 }
 std::string run_title(const RunData& r) {
-  return fmt::format("γ = {:.4g} N/m, ρp = {:g} kg/m³, Bo = {:.4g}, V = {:g} m/s", r.run.gamma,
-                     r.run.rho_p, r.run.bond, r.run.v_shear);
+  std::string s = fmt::format("γ = {:.4g} N/m, ρp = {:g} kg/m³, Bo = {:.4g}, V = {:g} m/s", r.run.gamma,
+                              r.run.rho_p, r.run.bond, r.run.v_shear);
+  for (const auto& [k, v] : r.run.scene) s += fmt::format(", {} = {}", k, v);  // its scene axes
+  return s;
 }
 
 // Runs sorted by γ, then ρp, then replica: the order of every legend.
