@@ -721,23 +721,31 @@ StudySpec parse_study(const std::string& text, const std::string& path,
     s.points.push_back(p);
   }
   if (!product && s.points.empty()) sw.missing("bond", " (or 'gamma', or [[sweep.point]] tables)");
-  double runs = 0;
-  if (product) {
-    runs = 1;
-    for (const auto& v : {s.bond.empty() ? s.gamma : s.bond, s.rho_p, s.v_shear})
-      if (!v.empty()) runs *= static_cast<double>(v.size());
-    if (!swept.count("replicas") || swept["replicas"].by == "[sweep]") runs *= s.replicas;
-    for (const SweepAxis& a : s.axes) {
-      double n = static_cast<double>(a.size);
-      if (!a.replicas.empty()) n = std::accumulate(a.replicas.begin(), a.replicas.end(), 0.0);
-      runs *= n;
-    }
-  }
-  for (const SweepPoint& p : s.points) runs += p.replicas;
+  const double runs = run_count(s);
   if (runs > kMaxRuns)
     throw InputError(fmt::format("{}: sweep: expected at most {:g} runs, got {:g}", s.sweep_at,
                                  kMaxRuns, runs));
   return s;
+}
+
+double run_count(const StudySpec& s) {
+  bool product = !s.bond.empty() || !s.gamma.empty();
+  bool linked_replicas = false;
+  for (const SweepAxis& a : s.axes) {
+    product = product || !a.bond.empty() || !a.gamma.empty();
+    linked_replicas = linked_replicas || !a.replicas.empty();
+  }
+  double runs = 0;
+  if (product) {
+    runs = linked_replicas ? 1.0 : static_cast<double>(s.replicas);
+    for (const auto* v : {s.bond.empty() ? &s.gamma : &s.bond, &s.rho_p, &s.v_shear})
+      if (!v->empty()) runs *= static_cast<double>(v->size());
+    for (const SweepAxis& a : s.axes)
+      runs *= a.replicas.empty() ? static_cast<double>(a.size)
+                                 : std::accumulate(a.replicas.begin(), a.replicas.end(), 0.0);
+  }
+  for (const SweepPoint& p : s.points) runs += p.replicas;
+  return runs;
 }
 
 std::vector<RunPlan> enumerate_runs(const StudySpec& s) {

@@ -195,6 +195,9 @@ struct RunPlan {
   double estimated_particle_steps = 0;
 };
 
+// The number of runs enumerate_runs makes (before the check for runs that are the same).
+double run_count(const StudySpec& spec);
+
 // Every run of the study: the product (outermost the scene axes and linked tables, then bond or
 // gamma, then rho_p, then v_shear, then the replicas), then the explicit points in file order with
 // their replicas. A run's overrides are study.set, its scene settings (axes or the point's set),

@@ -14,12 +14,6 @@ namespace {
 // checks, few enough that every input is quick.
 constexpr double kMaxRuns = 8;
 
-double runs_of(const wetdem::StudySpec& s) {
-  const auto& values = s.bond.empty() ? s.gamma : s.bond;
-  double n = static_cast<double>(values.size() * s.rho_p.size() * s.v_shear.size()) * s.replicas;
-  for (const auto& p : s.points) n += p.replicas;
-  return n;
-}
 }  // namespace
 
 extern "C" int LLVMFuzzerTestOneInput(const std::uint8_t* data, std::size_t size) {
@@ -28,7 +22,7 @@ extern "C" int LLVMFuzzerTestOneInput(const std::uint8_t* data, std::size_t size
   try {
     const wetdem::StudySpec spec =
         wetdem::parse_study(in.text, path, in.overrides, wetdem::fuzz::kLimits);
-    if (runs_of(spec) <= kMaxRuns) wetdem::enumerate_runs(spec);
+    if (wetdem::run_count(spec) <= kMaxRuns) wetdem::enumerate_runs(spec);
   } catch (const wetdem::InputError& e) {
     wetdem::fuzz::check_message(e.what(), path);
   }
