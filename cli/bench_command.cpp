@@ -8,6 +8,7 @@
 #include <cmath>
 #include <cstdio>
 #include <cstdlib>
+#include <ctime>
 #include <filesystem>
 #include <unordered_map>
 
@@ -20,6 +21,12 @@ namespace fs = std::filesystem;
 
 namespace wetdem::cli {
 namespace {
+
+double process_cpu_seconds() {
+  timespec ts{};
+  clock_gettime(CLOCK_PROCESS_CPUTIME_ID, &ts);
+  return static_cast<double>(ts.tv_sec) + 1e-9 * static_cast<double>(ts.tv_nsec);
+}
 
 // FNV-1a: a stable key for the cache file name (not a security hash).
 std::uint64_t fnv1a(const std::string& s) {
@@ -137,8 +144,10 @@ int bench_command(const BenchOptions& o) {
     sys.run(warm);
     const long builds0 = sys.neighbors().builds;
     const auto t0 = Clock::now();
+    const double cpu0 = process_cpu_seconds();
     sys.run(o.steps);
     const double wall = std::chrono::duration<double>(Clock::now() - t0).count();
+    const double cpu = process_cpu_seconds() - cpu0;
     const long rebuilds = sys.neighbors().builds - builds0;
     const double n = static_cast<double>(sys.free_particles());
     const double psps = n * static_cast<double>(o.steps) / wall;
@@ -150,6 +159,9 @@ int bench_command(const BenchOptions& o) {
                 static_cast<double>(sys.neighbors().pairs()) / static_cast<double>(sys.particles().size()),
                 rebuilds);
     std::printf("particle_steps_per_second=%.6g\n", psps);
+    // From the CPU time of the process: robust to time slicing on a loaded machine (one thread:
+    // the same figure on a quiet one; T threads: about T times the wall-clock figure).
+    std::printf("cpu_particle_steps_per_second=%.6g\n", n * static_cast<double>(o.steps) / cpu);
     return kExitOk;
   } catch (const InputError& e) {
     std::fprintf(stderr, "wetdem: %s\n", e.what());
