@@ -149,6 +149,13 @@ void NeighborList::build(const std::vector<Vec3>& x, const std::vector<double>& 
     for (std::size_t i = 0; i < n; ++i) order_[fill[cell_of_[i]]++] = static_cast<std::uint32_t>(i);
   }
 
+  // Positions and radii in cell order, so a cell's particles are read one after another.
+  cell_x_.resize(n);
+  for (std::size_t s = 0; s < n; ++s) {
+    const std::uint32_t i = order_[s];
+    cell_x_[s] = {x[i].x, x[i].y, x[i].z, r[i]};
+  }
+
   // Rows in parallel over contiguous blocks, each block's partners gathered apart and then
   // placed at its offset: the list is the same for any thread count.
   const int nt = std::max(1, std::min<int>(threads, static_cast<int>(n)));
@@ -158,25 +165,44 @@ void NeighborList::build(const std::vector<Vec3>& x, const std::vector<double>& 
     std::vector<std::uint32_t>& out = block[t];
     out.clear();
     std::vector<std::uint32_t> row;
+    const CellPoint* const cx_s = cell_x_.data();
+    const std::uint32_t* const ord = order_.data();
+    const std::uint32_t* const start = cell_start_.data();
+    const Box bx = box;
     for (std::size_t i = begin; i < end; ++i) {
-      row.clear();
       const int c = static_cast<int>(cell_of_[i]);
       const int cx = c % nc[0], cy = (c / nc[0]) % nc[1], cz = c / (nc[0] * nc[1]);
       std::array<int, 3> ax{}, ay{}, az{};
       const int kx = axis_neighbors(cx, nc[0], box.periodic[0], ax);
       const int ky = axis_neighbors(cy, nc[1], box.periodic[1], ay);
       const int kz = axis_neighbors(cz, nc[2], box.periodic[2], az);
+      std::size_t cells[27];
+      std::size_t nq = 0, candidates = 0;
       for (int a = 0; a < kz; ++a)
         for (int b = 0; b < ky; ++b)
           for (int d = 0; d < kx; ++d) {
             const std::size_t q = (static_cast<std::size_t>(az[a]) * nc[1] + ay[b]) * nc[0] + ax[d];
-            for (std::uint32_t s = cell_start_[q]; s < cell_start_[q + 1]; ++s) {
-              const std::uint32_t j = order_[s];
-              if (j <= i) continue;
-              const double cut = r[i] + r[j] + reach;
-              if (norm2(box.min_image(x[i] - x[j])) < cut * cut) row.push_back(j);
-            }
+            cells[nq++] = q;
+            candidates += start[q + 1] - start[q];
           }
+      // Without branches on the candidates (about one in ten is a partner): each is written,
+      // and the count moves on only for a partner.
+      row.resize(candidates);
+      std::uint32_t* const buf = row.data();
+      const Vec3 xi = x[i];
+      const double ri = r[i];
+      const auto self = static_cast<std::uint32_t>(i);
+      std::size_t m = 0;
+      for (std::size_t u = 0; u < nq; ++u)
+        for (std::uint32_t s = start[cells[u]], s1 = start[cells[u] + 1]; s < s1; ++s) {
+          const CellPoint pj = cx_s[s];
+          const std::uint32_t j = ord[s];
+          const double cut = ri + pj.r + reach;  // as the oracle forms it
+          const bool near = norm2(bx.min_image({xi.x - pj.x, xi.y - pj.y, xi.z - pj.z})) < cut * cut;
+          buf[m] = j;
+          m += static_cast<std::size_t>(near & (j > self));
+        }
+      row.resize(m);
       std::sort(row.begin(), row.end());
       out.insert(out.end(), row.begin(), row.end());
       offset[i + 1] = static_cast<std::uint32_t>(row.size());  // a count until the sums below

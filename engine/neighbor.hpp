@@ -45,7 +45,11 @@ class NeighborList {
   std::vector<Vec3> x_at_build_;
   double skin_ = 0;
   // Cell-list scratch, kept between builds.
+  struct CellPoint {
+    double x, y, z, r;
+  };
   std::vector<std::uint32_t> cell_start_, cell_of_, order_;
+  std::vector<CellPoint> cell_x_;  // positions and radii in cell order
 };
 
 // All pairs i < j with |r_i - r_j| < R_i + R_j + reach, by an O(N^2) search (the test oracle).
