@@ -514,7 +514,10 @@ void System::forces(const LoopArrays& a, ContactBatch& batch, std::vector<Contac
       if (uniform) evaluate_batch<Model::rolling, Model::capillary, true>(b, table, dt);
       else evaluate_batch<Model::rolling, Model::capillary, false>(b, table, dt);
       for (int l = 0; l < count; ++l) {
-        if (!b.redo[l] || b.gap[l]) continue;
+        if (!b.redo[l]) continue;
+        if constexpr (Model::capillary) {
+          if (b.gap[l]) continue;
+        }
         // The spring turned too far for the series rotation: the scalar laws, from the inputs.
         const double rsum = b.ri[l] + b.rj[l];
         const Vec3 d{b.dx[l], b.dy[l], b.dz[l]};
@@ -547,12 +550,14 @@ void System::forces(const LoopArrays& a, ContactBatch& batch, std::vector<Contac
           row = i;
         }
         const std::uint32_t j = b.partner[l];
-        if (b.gap[l]) {
-          const Vec3 f{b.gfx[l], b.gfy[l], b.gfz[l]};
-          fi += f;
-          F[j] -= f;
-          if (rec && i >= own_lo) rec->push_back({x[i], x[i] - Vec3{b.dx[l], b.dy[l], b.dz[l]}, f});
-          continue;
+        if constexpr (Model::capillary) {  // a dry batch holds no bridges across a gap
+          if (b.gap[l]) {
+            const Vec3 f{b.gfx[l], b.gfy[l], b.gfz[l]};
+            fi += f;
+            F[j] -= f;
+            if (rec && i >= own_lo) rec->push_back({x[i], x[i] - Vec3{b.dx[l], b.dy[l], b.dz[l]}, f});
+            continue;
+          }
         }
         const Vec3 f{b.fx[l], b.fy[l], b.fz[l]};
         fi += f;
@@ -629,8 +634,10 @@ void System::forces(const LoopArrays& a, ContactBatch& batch, std::vector<Contac
           b.partner[l] = j;
           b.slot[l] = k;
           b.param[l] = static_cast<std::uint32_t>(p);
-          b.gap[l] = gap;
-          b.gfx[l] = f_gap.x, b.gfy[l] = f_gap.y, b.gfz[l] = f_gap.z;
+          if constexpr (Model::capillary) {
+            b.gap[l] = gap;
+            b.gfx[l] = f_gap.x, b.gfy[l] = f_gap.y, b.gfz[l] = f_gap.z;
+          }
           if (nb == ContactBatch::kCapacity) {
             drain(nb);
             nb = 0;
