@@ -134,6 +134,9 @@ esac
 kill -KILL $mgr
 wait $mgr 2>/dev/null
 wait_for 60 no_runs_of "$T/k" || bad "runs outlived their manager: $(run_processes "$T/k")"
+[ "$(status_count "$T/k" done)" -eq 0 ] && [ -f "$T/k/runs/$A/checkpoint.h5" ] && [ -f "$T/k/runs/$B/checkpoint.h5" ] &&
+  ok "killed with both runs unfinished, each with two checkpoints" ||
+  bad "a run finished before the kill, or lost its checkpoint: $(ls "$T"/k/runs/*)"
 size_a=$(stat -c %s "$T/k/runs/$A/checkpoint.h5")
 truncate -s $((size_a / 2)) "$T/k/runs/$A/checkpoint.h5"
 damage "$T/k/runs/$B/checkpoint.h5"

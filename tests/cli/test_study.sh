@@ -6,9 +6,9 @@
 #  - a campaign killed with SIGKILL at a moment when a run is done and another has a checkpoint
 #    during shear, then resumed by two managers at once, ends with results identical to an
 #    uninterrupted campaign; no finished run is run again and no run is run by both managers;
+#  - bad study input is one line and exit 2.
 # Each moment is reached by construction: the run is stopped (SIGSTOP) as soon as the state is
 # there, then signalled or killed (tests/cli/proc_common.sh).
-#  - bad study input is one line and exit 2.
 # Usage: test_study.sh WETDEM SOURCE_DIR
 set -u
 WETDEM=$1
