@@ -165,10 +165,11 @@ int bench_command(const BenchOptions& o) {
                 static_cast<double>(sys.contacts()) / n, static_cast<double>(sys.bridges()) / n,
                 static_cast<double>(sys.neighbors().pairs()) / static_cast<double>(sys.particles().size()),
                 rebuilds);
-    std::printf("particle_steps_per_second=%.6g\n", psps);
     // From the CPU time of the process: robust to time slicing on a loaded machine (one thread:
-    // the same figure on a quiet one; T threads: about T times the wall-clock figure).
+    // the same figure on a quiet one; T threads: about T times the wall-clock figure). Printed
+    // before the wall-clock figure, which stays the last line (scripts read it there).
     std::printf("cpu_particle_steps_per_second=%.6g\n", n * static_cast<double>(o.steps) / cpu);
+    std::printf("particle_steps_per_second=%.6g\n", psps);
     return kExitOk;
   } catch (const InputError& e) {
     std::fprintf(stderr, "wetdem: %s\n", e.what());

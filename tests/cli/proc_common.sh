@@ -62,7 +62,7 @@ cpu_seconds() {
 log_has() { grep -qF -- "$2" "$1" 2>/dev/null; }
 # The log $1 of a run of a cell says its deposition ended: it shears (or has sheared). (Not the
 # progress lines "wetdem: deposition  34.4% ..." printed every 10 s into a file.)
-log_sheared() { grep -qE '^wetdem: deposition (settled|stopped)' "$1" 2>/dev/null; }
+log_sheared() { grep -qE '^wetdem: deposition (settled|NOT settled|stopped)' "$1" 2>/dev/null; }  # the deposition's end line (cli/run_command.cpp)
 
 # stop_at LIMIT N LIST COND: SIGSTOPs processes, each as soon as it reaches a state.
 #   LIST      prints "PID NAME" per line for the candidate processes (new ones may appear later);

@@ -124,7 +124,8 @@ material = "beads"
 [cell.deposition]
 max_duration = 0.001
 EOF
-# The same cell recording nothing: a study on it is refused at plan time.
+# The same cell recording nothing: a study on it is refused at plan time, and the cases that add
+# output tables of their own start from it.
 cp cell.toml bare.toml
 cat >>cell.toml <<'EOF'
 [output.series]
@@ -292,16 +293,16 @@ max = [1e308, 0.01, 0.01]
 
 [[material]]" "wetdem: v.toml:8:7: domain.max: expected a finite periodic length max - min along x, got 1e+308 - (-1e+308)" \
   --set "simulation.periodic=[true, false, false]"
-scene "scene: a fields grid too large" cell.toml "[cell.deposition]" "[output.fields]
+scene "scene: a fields grid too large" bare.toml "[cell.deposition]" "[output.fields]
 cell_dp = 0.01
 every = 1e-4
 window = [0, 0.001]
 [cell.deposition]" "wetdem: v.toml:20:11: output.fields.cell_dp: expected at most 1e+06 grid cells over all windows, got 1 window of 1.44e+06 cells (of side cell_dp x d_p = 1.03e-05 m); use a larger cell_dp or fewer windows"
-scene "scene: a surface profile too large" cell.toml "[cell.deposition]" "[output.series]
+scene "scene: a surface profile too large" bare.toml "[cell.deposition]" "[output.series]
 every = 1e-4
 bin_width_dp = 1e-6
 [cell.deposition]" "wetdem: v.toml:21:16: output.series.bin_width_dp: expected a surface profile of at most 1e+06 bins (strips x bins along x), got 50 x 1e+07 = 5e+08; use a larger bin_width_dp or fewer strips"
-vary cell.toml c.toml "[cell.deposition]" 'walls = "flat"
+vary bare.toml c.toml "[cell.deposition]" 'walls = "flat"
 [output.series]
 every = 1e-4
 [cell.deposition]'
