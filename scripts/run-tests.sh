@@ -10,7 +10,8 @@ cd "$(dirname "$0")/.."
 bash scripts/install-deps.sh
 cmake -S . -B build -DCMAKE_BUILD_TYPE=Release -DWETDEM_WERROR=ON
 cmake --build build -j"$(nproc)"
-ctest --test-dir build -LE long --output-on-failure -j"$(nproc)" --timeout 600
+# --timeout: the fail-safe of tests without their own (tests/CMakeLists.txt says why it is generous)
+ctest --test-dir build -LE long --output-on-failure -j"$(nproc)" --timeout 1800
 # Checked builds: the scene and study readers, and runs of what they accept, fuzzed for a minute
 # (three targets, 20 s each; clang, libFuzzer, ASan, UBSan; build-fuzz/). The unit and regression
 # tests under ASan and UBSan (scripts/run-sanitizers.sh, build-asan/) add about 8 minutes on 2

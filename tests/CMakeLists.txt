@@ -65,34 +65,39 @@ add_executable(wetdem_stress_tests stress/test_stability.cpp)
 target_link_libraries(wetdem_stress_tests PRIVATE wetdem_engine GTest::gtest_main wetdem_warnings)
 gtest_discover_tests(wetdem_stress_tests PROPERTIES LABELS stress DISCOVERY_TIMEOUT 60)
 
+# Timeouts are fail-safes against a hang, never the mechanism a test relies on (issue 14): about ten
+# times a test's time on a quiet 2-core machine, so that CI on a machine kept busy by other work
+# does not fail them (at a load of 15 on 2 cores, cli took over 600 s and bad_input over 120 s).
+set(WETDEM_E2E_TIMEOUT 2400)
+
 # The command line, end to end: exit codes, messages, files written or not.
 add_test(NAME cli COMMAND bash ${CMAKE_CURRENT_SOURCE_DIR}/cli/test_cli.sh $<TARGET_FILE:wetdem>
          ${CMAKE_SOURCE_DIR})
-set_tests_properties(cli PROPERTIES LABELS cli)
+set_tests_properties(cli PROPERTIES LABELS cli TIMEOUT ${WETDEM_E2E_TIMEOUT})
 
 # Bad input end to end: every class of bad scene, study and command line exits 2 with its exact
 # one-line message (or the usage line), and nothing is written (a few seconds).
 add_test(NAME bad_input COMMAND bash ${CMAKE_CURRENT_SOURCE_DIR}/cli/test_bad_input.sh
          $<TARGET_FILE:wetdem> ${CMAKE_SOURCE_DIR})
-set_tests_properties(bad_input PROPERTIES LABELS cli TIMEOUT 120)
+set_tests_properties(bad_input PROPERTIES LABELS cli TIMEOUT 600)
 
 # wetdem study end to end: plan, a SIGTERM'd run resumed, a SIGKILL'd campaign resumed by two
 # managers, compared bit for bit with an uninterrupted campaign (a few minutes on 2 cores).
 add_test(NAME study COMMAND bash ${CMAKE_CURRENT_SOURCE_DIR}/cli/test_study.sh $<TARGET_FILE:wetdem>
          ${CMAKE_SOURCE_DIR})
-set_tests_properties(study PROPERTIES LABELS cli TIMEOUT 900)
+set_tests_properties(study PROPERTIES LABELS cli TIMEOUT ${WETDEM_E2E_TIMEOUT})
 
 # wetdem study report end to end: the CI study run, its report written, every figure file there,
 # no external resource in the page, and headless Chromium renders it (about 2 minutes on 2 cores).
 add_test(NAME report COMMAND bash ${CMAKE_CURRENT_SOURCE_DIR}/cli/test_report.sh $<TARGET_FILE:wetdem>
          ${CMAKE_SOURCE_DIR})
-set_tests_properties(report PROPERTIES LABELS cli TIMEOUT 600)
+set_tests_properties(report PROPERTIES LABELS cli TIMEOUT ${WETDEM_E2E_TIMEOUT})
 
 # wetdem bench accuracy end to end on a tiny accuracy file: table, CSV, plots, SIGTERM and resume
 # to the same table, nothing rerun, bad input (about a minute on 2 cores).
 add_test(NAME accuracy COMMAND bash ${CMAKE_CURRENT_SOURCE_DIR}/cli/test_accuracy.sh $<TARGET_FILE:wetdem>
          ${CMAKE_SOURCE_DIR})
-set_tests_properties(accuracy PROPERTIES LABELS cli TIMEOUT 600)
+set_tests_properties(accuracy PROPERTIES LABELS cli TIMEOUT ${WETDEM_E2E_TIMEOUT})
 
 # The defaults' errors within the tolerances bench/README.md states (25 minutes: label long).
 add_test(NAME accuracy_defaults COMMAND bash ${CMAKE_CURRENT_SOURCE_DIR}/cli/test_accuracy_defaults.sh
@@ -105,7 +110,7 @@ set_tests_properties(accuracy_defaults PROPERTIES LABELS "validation;long" TIMEO
 # run finished once with the local backend's results (about 2-4 minutes on 2 cores).
 add_test(NAME slurm COMMAND bash ${CMAKE_CURRENT_SOURCE_DIR}/cli/test_slurm.sh $<TARGET_FILE:wetdem>
          ${CMAKE_SOURCE_DIR})
-set_tests_properties(slurm PROPERTIES LABELS slurm TIMEOUT 900 SKIP_RETURN_CODE 77)
+set_tests_properties(slurm PROPERTIES LABELS slurm TIMEOUT ${WETDEM_E2E_TIMEOUT} SKIP_RETURN_CODE 77)
 
 # Storage faults (issue 9), end to end on two runs of the CI study, each script under about two
 # minutes on 2 cores: run files and checkpoints damaged on disk (detected, reported with the run
@@ -119,5 +124,6 @@ target_link_libraries(wetdem_catalogue_writer PRIVATE wetdem_db wetdem_warnings)
 foreach(part files full kill move)
   add_test(NAME storage_${part} COMMAND bash ${CMAKE_CURRENT_SOURCE_DIR}/cli/test_storage_${part}.sh
            $<TARGET_FILE:wetdem> ${CMAKE_SOURCE_DIR} $<TARGET_FILE:wetdem_catalogue_writer>)
-  set_tests_properties(storage_${part} PROPERTIES LABELS cli TIMEOUT 600 SKIP_RETURN_CODE 77)
+  set_tests_properties(storage_${part} PROPERTIES LABELS cli TIMEOUT ${WETDEM_E2E_TIMEOUT}
+                       SKIP_RETURN_CODE 77)
 endforeach()

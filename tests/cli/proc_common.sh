@@ -6,12 +6,15 @@
 # SIGSTOPs the process at once, checks the state again while the process is stopped, and only
 # then kills, signals or fills the disk under it, continuing it afterwards where that is needed.
 # A state that can no longer come (the run finished first) is a failure that says so. Every wait
-# has a generous limit: a fail-safe against a hang, not the mechanism.
+# has a generous limit: a fail-safe against a hang, not the mechanism. The limits the tests give
+# are for a quiet machine; every wait here multiplies them by WETDEM_TEST_WAIT_SCALE (default 4), so
+# that a machine kept busy by other work only makes the tests slower, never fails them.
+WAIT_SCALE=${WETDEM_TEST_WAIT_SCALE:-4}
 
-# Waits up to $1 seconds for the command after it to succeed (its output discarded), polling
-# every 0.05 s.
+# Waits up to $1 seconds (times WAIT_SCALE) for the command after it to succeed (its output
+# discarded), polling every 0.05 s.
 wait_for() {
-  local _wf_end=$((SECONDS + $1))
+  local _wf_end=$((SECONDS + $1 * WAIT_SCALE))
   shift
   while :; do
     "$@" >/dev/null 2>&1 && return 0
@@ -77,7 +80,7 @@ log_sheared() { grep -qE '^wetdem: deposition (settled|NOT settled|stopped)' "$1
 declare -A STOPPED=()
 MISSED=""
 stop_at() {
-  local _sa_end=$((SECONDS + $1)) _sa_n=$2 _sa_list=$3 _sa_cond=$4 _sa_pid _sa_name _sa_rc
+  local _sa_end=$((SECONDS + $1 * WAIT_SCALE)) _sa_n=$2 _sa_list=$3 _sa_cond=$4 _sa_pid _sa_name _sa_rc
   STOPPED=()
   MISSED=""
   while :; do
