@@ -21,21 +21,6 @@ std::string vec(const Vec3& v) { return fmt::format("[{}, {}, {}]", num(v.x), nu
 
 std::string boolean(bool b) { return b ? "true" : "false"; }
 
-// A TOML-style basic string: quotes, backslashes and control characters escaped.
-std::string quoted(std::string_view s) {
-  std::string out = "\"";
-  for (const char c : s) {
-    const auto u = static_cast<unsigned char>(c);
-    if (c == '"' || c == '\\')
-      out += '\\', out += c;
-    else if (u < 0x20 || u == 0x7f)
-      out += fmt::format("\\u{:04x}", u);
-    else
-      out += c;
-  }
-  return out + "\"";
-}
-
 std::string capillary(CapillaryForm f) {
   return f == CapillaryForm::willett2000 ? "\"willett2000\"" : "\"paper_printed\"";
 }
@@ -88,6 +73,20 @@ void write_walls(Writer& w, const Scene& s) {
 
 }  // namespace
 
+std::string toml_quoted(std::string_view s) {
+  std::string out = "\"";
+  for (const char c : s) {
+    const auto u = static_cast<unsigned char>(c);
+    if (c == '"' || c == '\\')
+      out += '\\', out += c;
+    else if (u < 0x20 || u == 0x7f)
+      out += fmt::format("\\u{:04x}", u);
+    else
+      out += c;
+  }
+  return out + "\"";
+}
+
 std::uint64_t fnv1a64(std::string_view bytes) {
   std::uint64_t h = 14695981039346656037ull;
   for (const char c : bytes) {
@@ -123,7 +122,7 @@ std::string canonical_scene(const Scene& s) {
   for (std::size_t k = 0; k < s.materials.size(); ++k) {
     const Material& m = s.materials[k];
     const std::string at = fmt::format("material.{}.", k);
-    w.line(at + "name", quoted(m.name));
+    w.line(at + "name", toml_quoted(m.name));
     w.number(at + "density", m.density);
     w.number(at + "youngs_modulus", m.youngs_modulus);
     w.number(at + "poisson_ratio", m.poisson_ratio);

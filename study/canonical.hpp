@@ -35,6 +35,10 @@ inline constexpr int kCanonicalVersion = 2;  // 2: deposition until rms speed an
 
 std::string canonical_scene(const Scene& scene);
 
+// A TOML basic string: the text in double quotes, with quotes, backslashes and control
+// characters escaped (the form canonical_scene() writes strings in; study files quote keys with it).
+std::string toml_quoted(std::string_view s);
+
 // 64-bit FNV-1a of the bytes.
 std::uint64_t fnv1a64(std::string_view bytes);
 

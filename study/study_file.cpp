@@ -113,21 +113,6 @@ double scaled_damping(const StudySpec& s, double v) {
   return s.damping_an_base * std::pow(s.v_base / v, 0.2);
 }
 
-// A TOML basic string: quotes, backslashes and control characters escaped.
-std::string toml_string(std::string_view v) {
-  std::string out = "\"";
-  for (const char c : v) {
-    const auto u = static_cast<unsigned char>(c);
-    if (c == '"' || c == '\\')
-      out += '\\', out += c;
-    else if (u < 0x20 || u == 0x7f)
-      out += fmt::format("\\u{:04x}", u);
-    else
-      out += c;
-  }
-  return out + "\"";
-}
-
 bool bare_key(std::string_view k) {
   return !k.empty() && std::all_of(k.begin(), k.end(), [](char c) {
     return std::isalnum(static_cast<unsigned char>(c)) || c == '_' || c == '-';
@@ -241,7 +226,7 @@ std::string override_value_text(const std::string& value) {
     if (t.size() == 1) return toml_value_text(*t.get("v"));
   } catch (const toml::parse_error&) {
   }
-  return toml_string(value);
+  return toml_quoted(value);
 }
 
 }  // namespace
@@ -258,7 +243,7 @@ std::string toml_value_text(const toml::node& n) {
     return t;
   }
   if (auto b = n.as_boolean()) return b->get() ? "true" : "false";
-  if (auto str = n.as_string()) return toml_string(str->get());
+  if (auto str = n.as_string()) return toml_quoted(str->get());
   if (auto a = n.as_array()) {
     std::string out = "[";
     for (std::size_t k = 0; k < a->size(); ++k) out += (k ? ", " : "") + toml_value_text(*a->get(k));
@@ -268,7 +253,7 @@ std::string toml_value_text(const toml::node& n) {
     std::string out;
     for (auto&& [k, v] : *t)
       out += fmt::format("{}{} = {}", out.empty() ? "" : ", ",
-                         bare_key(k.str()) ? std::string(k.str()) : toml_string(k.str()), toml_value_text(v));
+                         bare_key(k.str()) ? std::string(k.str()) : toml_quoted(k.str()), toml_value_text(v));
     return out.empty() ? "{}" : "{ " + out + " }";
   }
   return show(n);  // a date or time: no scene key takes one, the scene reader says so
