@@ -29,6 +29,7 @@ add_executable(wetdem_unit_tests
 )
 target_link_libraries(wetdem_unit_tests PRIVATE wetdem_engine wetdem_db wetdem_reports wetdem_study
   GTest::gtest_main wetdem_warnings)
+target_compile_definitions(wetdem_unit_tests PRIVATE WETDEM_SOURCE_DIR="${CMAKE_SOURCE_DIR}")
 gtest_discover_tests(wetdem_unit_tests PROPERTIES LABELS unit DISCOVERY_TIMEOUT 60)
 
 add_executable(wetdem_validation_tests

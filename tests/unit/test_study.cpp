@@ -21,12 +21,9 @@ namespace {
 
 namespace fs = std::filesystem;
 
-// The source tree, from this file's path (tests/unit/test_study.cpp), absolute: __FILE__ is
-// relative to the build directory under ccache's CCACHE_BASEDIR, and the study files below live in
-// a temporary directory.
-fs::path source_dir() {
-  return fs::absolute(fs::path(__FILE__)).parent_path().parent_path().parent_path().lexically_normal();
-}
+// The source tree (a compile definition: __FILE__ is relative under ccache's CCACHE_BASEDIR);
+// the study files below live in a temporary directory.
+fs::path source_dir() { return fs::path(WETDEM_SOURCE_DIR); }
 std::string ci_scene() { return (source_dir() / "configs" / "ci.toml").string(); }
 
 // A study file in a fresh temporary directory; `{base}` in the text is the CI cell's path.
