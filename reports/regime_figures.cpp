@@ -5,6 +5,8 @@
 #include <algorithm>
 #include <cmath>
 #include <cstddef>
+#include <optional>
+#include <string>
 
 #include "reports/plot.hpp"
 #include "reports/report.hpp"
@@ -20,44 +22,67 @@ std::string with_se(double v, double se, int digits = 3) {
   return std::isfinite(se) ? fmt::format("{} ± {}", num(v, digits), num(se, 2)) : num(v, digits);
 }
 
+// The set-up both figures share: title and axes, one colour per drawn run in legend order, the
+// runs that cannot be drawn listed under the plot ("not drawn: label: why"), and the plot made
+// taller for each line of notes. `why_not(run)` is the reason a run is not drawn (nullopt: drawn);
+// `draw(run, analysis, colour, plot)` adds its curves (and notes of its own).
+template <class WhyNot, class Draw>
+plot::XYPlot regime_plot(const std::vector<RegimeRun>& runs, const std::string& title,
+                         const std::string& x_label, const std::string& y_label, WhyNot why_not,
+                         Draw draw) {
+  plot::XYPlot p;
+  p.title = title;
+  p.x_label = x_label;
+  p.y_label = y_label;
+  std::size_t k = 0;
+  for (const RegimeRun& r : runs) {
+    if (const std::optional<std::string> why = why_not(r)) {
+      p.notes.push_back(fmt::format("not drawn: {}: {}", r.label, *why));
+      continue;
+    }
+    draw(r, *r.regime, plot::series_color(k++), p);
+  }
+  return p;
+}
+
+std::string rendered(plot::XYPlot& p) {
+  p.height = 420 + 16.0 * static_cast<double>(p.notes.size());
+  return plot::render(p);
+}
+
 }  // namespace
 
 std::string band_width_plot(const std::vector<RegimeRun>& runs, const std::string& title) {
-  plot::XYPlot p;
-  p.title = title;
-  p.x_label = "W / d_p (erf fit of v_x(y) at each height)";
-  p.y_label = "z / d_p";
-  std::size_t k = 0;
   double z_hi = 0, w_hi = kBlocksWidth;
-  for (const RegimeRun& r : runs) {
-    if (!r.regime) {
-      p.notes.push_back(fmt::format("not drawn: {}: {}", r.label, r.why));
-      continue;
-    }
-    const RegimeAnalysis& a = *r.regime;
-    const Rgb color = plot::series_color(k++);
-    plot::Curve c;
-    c.label = fmt::format("{}: {}", r.label, regime_name(a.regime));
-    c.color = color;
-    for (const BandRowFit& f : a.rows) {
-      z_hi = std::max(z_hi, f.z / a.d_p);
-      if (!f.ok) continue;
-      c.x.push_back(f.w / a.d_p);
-      c.y.push_back(f.z / a.d_p);
-      w_hi = std::max(w_hi, f.w / a.d_p);
-      if (std::isfinite(f.w_se)) {  // ±1 se, unlabelled
-        plot::Curve bar;
-        bar.color = color;
-        bar.width_px = 1.0;
-        bar.x = {(f.w - f.w_se) / a.d_p, (f.w + f.w_se) / a.d_p};
-        bar.y = {f.z / a.d_p, f.z / a.d_p};
-        w_hi = std::max(w_hi, bar.x[1]);
-        p.curves.push_back(std::move(bar));
-      }
-    }
-    if (c.x.empty()) p.notes.push_back(fmt::format("no height fits: {}: {}", r.label, a.reason));
-    p.curves.push_back(std::move(c));
-  }
+  plot::XYPlot p = regime_plot(
+      runs, title, "W / d_p (erf fit of v_x(y) at each height)", "z / d_p",
+      [](const RegimeRun& r) -> std::optional<std::string> {
+        if (!r.regime) return r.why;
+        return std::nullopt;
+      },
+      [&](const RegimeRun& r, const RegimeAnalysis& a, Rgb color, plot::XYPlot& p) {
+        plot::Curve c;
+        c.label = fmt::format("{}: {}", r.label, regime_name(a.regime));
+        c.color = color;
+        for (const BandRowFit& f : a.rows) {
+          z_hi = std::max(z_hi, f.z / a.d_p);
+          if (!f.ok) continue;
+          c.x.push_back(f.w / a.d_p);
+          c.y.push_back(f.z / a.d_p);
+          w_hi = std::max(w_hi, f.w / a.d_p);
+          if (std::isfinite(f.w_se)) {  // ±1 se, unlabelled
+            plot::Curve bar;
+            bar.color = color;
+            bar.width_px = 1.0;
+            bar.x = {(f.w - f.w_se) / a.d_p, (f.w + f.w_se) / a.d_p};
+            bar.y = {f.z / a.d_p, f.z / a.d_p};
+            w_hi = std::max(w_hi, bar.x[1]);
+            p.curves.push_back(std::move(bar));
+          }
+        }
+        if (c.x.empty()) p.notes.push_back(fmt::format("no height fits: {}: {}", r.label, a.reason));
+        p.curves.push_back(std::move(c));
+      });
   plot::Curve t;
   t.label = fmt::format("W = {:g} d_p: blocks below it at every height", kBlocksWidth);
   t.style = plot::Curve::Style::dashed;
@@ -67,53 +92,46 @@ std::string band_width_plot(const std::vector<RegimeRun>& runs, const std::strin
   p.curves.push_back(std::move(t));
   p.x_range = plot::Range{0, 1.05 * w_hi};
   p.y_range = plot::Range{0, std::max(1.0, z_hi + 0.5)};
-  p.height = 420 + 16.0 * static_cast<double>(p.notes.size());
-  return plot::render(p);
+  return rendered(p);
 }
 
 std::string surface_plot(const std::vector<RegimeRun>& runs, const std::string& title) {
-  plot::XYPlot p;
-  p.title = title;
-  p.x_label = "y / d_p";
-  p.y_label = "z_surf / d_p";
-  std::size_t k = 0;
-  for (const RegimeRun& r : runs) {
-    if (!r.regime || r.regime->strip_y.empty()) {
-      p.notes.push_back(fmt::format("not drawn: {}: {}", r.label,
-                                    r.regime ? r.regime->heave.why : r.why));
-      continue;
-    }
-    const RegimeAnalysis& a = *r.regime;
-    const Rgb color = plot::series_color(k++);
-    plot::Curve c;
-    c.label = a.heave.ok ? fmt::format("{}: heave {} d_p", r.label, num(a.heave.heave / a.d_p))
-                         : r.label;
-    c.color = color;
-    for (std::size_t j = 0; j < a.strip_y.size(); ++j) {
-      c.x.push_back(a.strip_y[j] / a.d_p);
-      c.y.push_back(a.z_surf[j] / a.d_p);  // NaN (an empty strip) breaks the line
-    }
-    p.curves.push_back(std::move(c));
-    if (a.top >= 0) {  // y_c of the top fitted height, on the curve at the nearest strip
-      const double y_c = a.rows[static_cast<std::size_t>(a.top)].y_c;
-      std::size_t near = 0;
-      for (std::size_t j = 1; j < a.strip_y.size(); ++j)
-        if (std::abs(a.strip_y[j] - y_c) < std::abs(a.strip_y[near] - y_c)) near = j;
-      if (std::isfinite(a.z_surf[near])) {
-        plot::Curve m;
-        m.style = plot::Curve::Style::points;
-        m.width_px = 4;
-        m.color = color;
-        m.x = {y_c / a.d_p};
-        m.y = {a.z_surf[near] / a.d_p};
-        p.curves.push_back(std::move(m));
-      }
-    }
-    if (!a.heave.ok) p.notes.push_back(fmt::format("no heave: {}: {}", r.label, a.heave.why));
-  }
-  p.height = 420 + 16.0 * static_cast<double>(p.notes.size());
+  plot::XYPlot p = regime_plot(
+      runs, title, "y / d_p", "z_surf / d_p",
+      [](const RegimeRun& r) -> std::optional<std::string> {
+        if (!r.regime) return r.why;
+        if (r.regime->strip_y.empty()) return r.regime->heave.why;
+        return std::nullopt;
+      },
+      [](const RegimeRun& r, const RegimeAnalysis& a, Rgb color, plot::XYPlot& p) {
+        plot::Curve c;
+        c.label = a.heave.ok ? fmt::format("{}: heave {} d_p", r.label, num(a.heave.heave / a.d_p))
+                             : r.label;
+        c.color = color;
+        for (std::size_t j = 0; j < a.strip_y.size(); ++j) {
+          c.x.push_back(a.strip_y[j] / a.d_p);
+          c.y.push_back(a.z_surf[j] / a.d_p);  // NaN (an empty strip) breaks the line
+        }
+        p.curves.push_back(std::move(c));
+        if (a.top >= 0) {  // y_c of the top fitted height, on the curve at the nearest strip
+          const double y_c = a.rows[static_cast<std::size_t>(a.top)].y_c;
+          std::size_t near = 0;
+          for (std::size_t j = 1; j < a.strip_y.size(); ++j)
+            if (std::abs(a.strip_y[j] - y_c) < std::abs(a.strip_y[near] - y_c)) near = j;
+          if (std::isfinite(a.z_surf[near])) {
+            plot::Curve m;
+            m.style = plot::Curve::Style::points;
+            m.width_px = 4;
+            m.color = color;
+            m.x = {y_c / a.d_p};
+            m.y = {a.z_surf[near] / a.d_p};
+            p.curves.push_back(std::move(m));
+          }
+        }
+        if (!a.heave.ok) p.notes.push_back(fmt::format("no heave: {}: {}", r.label, a.heave.why));
+      });
   p.width = 860;  // room for the notes' reasons
-  return plot::render(p);
+  return rendered(p);
 }
 
 std::string regime_table_header() {
