@@ -6,9 +6,11 @@
 // fast for the series rotation (the lanes the scalar laws evaluate again).
 #include <gtest/gtest.h>
 
-#include <random>
+#include <utility>
+#include <vector>
 
 #include "engine/system.hpp"
+#include "tests/support/beds.hpp"
 
 using namespace wetdem;
 
@@ -34,43 +36,26 @@ Material beads(const std::string& name, bool wet, double mu_r) {
 // A compressed, jittered lattice of n_side^2 x 4 beads with random velocities and spins on a
 // moving floor, periodic in x and y: most listed pairs touch, springs load and slide.
 Scene bed(bool wet, bool two_materials, int n_side = 6) {
-  Scene s;
-  s.file = "batch";
-  s.dt = 2e-6;
-  s.gravity = {0, 0, -9.81};
-  s.periodic = {true, true, false};
-  const double a = 0.88e-3;  // lattice spacing, below the smallest diameter
-  s.domain_min = {0, 0, 0};
-  s.domain_max = {n_side * a, n_side * a, 1};
-  s.materials = {beads("a", wet, 0.005)};
+  std::vector<Material> materials{beads("a", wet, 0.005)};
   if (two_materials) {
     Material b = beads("b", wet, 0.0);
     b.friction = 0.1;
     b.youngs_modulus *= 2;
-    s.materials.push_back(b);
+    materials.push_back(b);
   }
-  std::mt19937_64 rng(7);
-  std::uniform_real_distribution<double> u(-1, 1);
-  std::int64_t id = 0;
-  for (int i = 0; i < n_side; ++i)
-    for (int j = 0; j < n_side; ++j)
-      for (int k = 0; k < 4; ++k) {
-        ParticleSpec p;
-        p.id = id++;
-        p.material = two_materials ? static_cast<int>(id % 2) : 0;
-        p.radius = 0.45e-3 + 0.07e-3 * std::abs(u(rng));
-        p.position = {(i + 0.5 + 0.05 * u(rng)) * a, (j + 0.5 + 0.05 * u(rng)) * a,
-                      (k + 0.55) * a + 0.02e-3 * u(rng)};
-        p.velocity = {0.05 * u(rng), 0.05 * u(rng), 0.05 * u(rng)};
-        p.angular_velocity = {50 * u(rng), 50 * u(rng), 50 * u(rng)};
-        s.particles.push_back(p);
-      }
-  WallSpec floor;
-  floor.point = {0, 0, 0};
-  floor.normal = {0, 0, 1};
-  floor.velocity = {0.01, 0, 0};
-  s.walls = {floor};
-  return s;
+  test::RandomBed bed;
+  bed.n_side = n_side;
+  bed.layers = 4;
+  bed.pitch = bed.pitch_z = 0.88e-3;  // below the smallest diameter
+  bed.z_offset = 0.55;
+  bed.radius = 0.45e-3;
+  bed.radius_spread = 0.07e-3;
+  bed.jitter = 0.05;
+  bed.jitter_z = 0.02e-3;
+  bed.spin = 50;
+  bed.materials = two_materials ? 2 : 1;
+  bed.seed = 7;
+  return test::random_bed(bed, std::move(materials), "batch");
 }
 
 void expect_same(const System& a, const System& b, double tol) {

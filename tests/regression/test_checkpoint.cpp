@@ -14,7 +14,6 @@
 #include <filesystem>
 #include <fstream>
 #include <limits>
-#include <random>
 #include <stdexcept>
 #include <string>
 #include <vector>
@@ -23,6 +22,7 @@
 #include "db/run_file.hpp"
 #include "engine/cell.hpp"
 #include "engine/system.hpp"
+#include "tests/support/beds.hpp"
 
 namespace fs = std::filesystem;
 using namespace wetdem;
@@ -33,45 +33,11 @@ namespace {
 // sliding friction), periodic in x and y, with sorting on, a floor sliding along x and a lid
 // moving down along its normal (which keeps every particle a candidate of that wall).
 Scene wet_box(int n_side = 4, std::uint64_t seed = 42, bool lid = true) {
-  Scene s;
-  s.file = "checkpoint";
-  s.dt = 2e-6;
-  s.gravity = {0, 0, -9.81};
-  s.periodic = {true, true, false};
-  const double L = n_side * 1.1e-3;
-  s.domain_min = {0, 0, 0};
-  s.domain_max = {L, L, 1};
+  test::RandomBed bed;
+  bed.n_side = n_side;
+  bed.seed = seed;
+  Scene s = test::random_bed(bed, {test::regression_beads()}, "checkpoint");
   s.sort = true;
-  Material m;
-  m.name = "beads";
-  m.density = 2000;
-  m.poisson_ratio = 0.3;
-  m.youngs_modulus = 2 * (1 - 0.09) * 5e6;
-  m.damping_an = 5e-6;
-  m.friction = 0.1;
-  m.rolling_friction = 0.005;
-  m.surface_tension = 0.08;
-  m.contact_angle = 20 * 3.14159265358979 / 180;
-  m.bridge_volume = 1e-10;
-  s.materials = {m};
-  std::mt19937_64 rng(seed);
-  std::uniform_real_distribution<double> u(-1, 1);
-  std::int64_t id = 0;
-  for (int a = 0; a < n_side; ++a)
-    for (int b = 0; b < n_side; ++b)
-      for (int c = 0; c < 3; ++c) {
-        ParticleSpec p;
-        p.id = id++;
-        p.radius = 0.4e-3 + 0.1e-3 * std::abs(u(rng));
-        p.position = {(a + 0.5) * 1.1e-3, (b + 0.5) * 1.1e-3, (c + 0.5) * 1.05e-3};
-        p.velocity = {0.05 * u(rng), 0.05 * u(rng), 0.05 * u(rng)};
-        s.particles.push_back(p);
-      }
-  WallSpec floor;
-  floor.point = {0, 0, 0};
-  floor.normal = {0, 0, 1};
-  floor.velocity = {0.01, 0, 0};
-  s.walls = {floor};
   if (lid) {
     WallSpec top;
     top.point = {0, 0, 3.2e-3};

@@ -4,54 +4,19 @@
 #include <gtest/gtest.h>
 
 #include <cstring>
-#include <random>
 
 #include "engine/system.hpp"
+#include "tests/support/beds.hpp"
 
 using namespace wetdem;
 
 namespace {
 
+// The ~50-particle polydisperse wet box (tests/support/beds.hpp): 4 x 4 columns of 3 beads.
 Scene wet_box(int n_side = 4) {
-  Scene s;
-  s.file = "regression";
-  s.dt = 2e-6;
-  s.gravity = {0, 0, -9.81};
-  s.periodic = {true, true, false};
-  const double L = n_side * 1.1e-3;
-  s.domain_min = {0, 0, 0};
-  s.domain_max = {L, L, 1};
-  Material m;
-  m.name = "beads";
-  m.density = 2000;
-  m.poisson_ratio = 0.3;
-  m.youngs_modulus = 2 * (1 - 0.09) * 5e6;
-  m.damping_an = 5e-6;
-  m.friction = 0.1;
-  m.rolling_friction = 0.005;
-  m.surface_tension = 0.08;
-  m.contact_angle = 20 * 3.14159265358979 / 180;
-  m.bridge_volume = 1e-10;
-  s.materials = {m};
-  std::mt19937_64 rng(42);
-  std::uniform_real_distribution<double> u(-1, 1);
-  std::int64_t id = 0;
-  for (int a = 0; a < n_side; ++a)
-    for (int b = 0; b < n_side; ++b)
-      for (int c = 0; c < 3; ++c) {
-        ParticleSpec p;
-        p.id = id++;
-        p.radius = 0.4e-3 + 0.1e-3 * std::abs(u(rng));
-        p.position = {(a + 0.5) * 1.1e-3, (b + 0.5) * 1.1e-3, (c + 0.5) * 1.05e-3};
-        p.velocity = {0.05 * u(rng), 0.05 * u(rng), 0.05 * u(rng)};
-        s.particles.push_back(p);
-      }
-  WallSpec floor;
-  floor.point = {0, 0, 0};
-  floor.normal = {0, 0, 1};
-  floor.velocity = {0.01, 0, 0};
-  s.walls = {floor};
-  return s;
+  test::RandomBed bed;
+  bed.n_side = n_side;
+  return test::random_bed(bed, {test::regression_beads()}, "regression");
 }
 
 std::vector<double> state(const System& sys) {
