@@ -47,10 +47,6 @@ namespace {
 
 constexpr double kNaN = std::numeric_limits<double>::quiet_NaN();
 
-// Runs count as having the same Bo when they agree to 5 %: the paper's own Bond-invariance pair
-// (γ = 0.16 N/m at 2000 kg/m³ and 0.07 N/m at 850 kg/m³) is 17.13 against 17.63 by its formula,
-// 2.9 % apart (PHYSICS.md §5). The collapse check groups with the same tolerance.
-constexpr double kEqualBoTolerance = 0.05;
 // The φ maps' colour scale: one fixed range for every map, so that maps compare by colour.
 constexpr double kPhiLo = 0.30, kPhiHi = 0.65, kPhiEmpty = 0.01;
 // The paper's fit (eq. 9, Fig. 10): φ0 ≈ 0.60, Bo_c = 80.58 at V = 0.016 m/s, 159.11 at 0.16 m/s.
@@ -114,6 +110,9 @@ struct RunData {
     return has_fields ? regime_why : why_no_fields();
   }
 };
+
+// ------------------------------------------------------------------------------------------------
+// Reading the catalogue's runs and their run files: the only place the report reads a run file.
 
 double mean_diameter_of_scene(const std::string& scene_text) {
   try {
@@ -216,6 +215,23 @@ RunData load_run(const std::string& dir, const CatalogueRun& r, const Catalogue&
   }
   return d;
 }
+
+// Each run of the studies once, in study and point order.
+std::vector<RunData> load_runs(const std::string& dir, const Catalogue& cat,
+                               const std::vector<std::string>& studies) {
+  std::vector<RunData> data;
+  std::set<std::string> seen;
+  for (const std::string& s : studies)
+    for (const CatalogueRun& r : cat.runs(s))
+      if (seen.insert(r.id).second) data.push_back(load_run(dir, r, cat));
+  return data;
+}
+
+// The last snapshot of a run whose file has snapshots (read when its figure is drawn).
+SnapshotFrame load_last_snapshot(const RunData& r) { return read_snapshot(r.file); }
+
+// ------------------------------------------------------------------------------------------------
+// Labels and choices of runs.
 
 // Labels: γ always; ρp and the replica only where they tell the runs of a plot apart.
 struct LabelContext {
@@ -460,77 +476,101 @@ std::string snapshot_caption(const RunData& r, const SnapshotFrame& f) {
       html_escape(r.run.id), html_escape(run_title(r)), f.index, f.time, f.radius.size());
 }
 
-}  // namespace
+// ------------------------------------------------------------------------------------------------
+// The runs of the report, and the sections, in page order. Each section returns its HTML; the
+// missing data it finds go to the Report, in the order the sections run.
 
-ReportOutcome write_study_report(const ReportOptions& o) {
-  const fs::path catalogue_file = fs::path(o.dir) / "catalogue.sqlite";
-  if (!fs::exists(catalogue_file))
-    throw std::runtime_error(fmt::format("{}: no study catalogue (catalogue.sqlite) here", o.dir));
-  const Catalogue cat = Catalogue::open(catalogue_file.string());
-  std::vector<std::string> studies = cat.studies();
-  if (!o.study.empty()) {
-    if (std::find(studies.begin(), studies.end(), o.study) == studies.end()) {
-      std::string known;
-      for (const auto& s : studies) known += (known.empty() ? "" : ", ") + s;
-      throw std::runtime_error(fmt::format("{}: no study '{}' (the catalogue has: {})", o.dir,
-                                           o.study, known.empty() ? "none" : known));
-    }
-    studies = {o.study};
+struct StudyRuns {
+  StudyRuns() = default;
+  StudyRuns(const StudyRuns&) = delete;  // `all` and `speeds` point into `data`
+  StudyRuns(StudyRuns&&) = default;
+  std::vector<std::string> studies;
+  std::vector<RunData> data;        // each run once, in study and point order
+  std::vector<const RunData*> all;  // sort_runs order
+  struct AtSpeed {
+    double v = 0;
+    std::vector<const RunData*> runs;  // sort_runs order
+  };
+  // Grouped by V as collapse_check groups them (study/analysis.hpp cluster_values).
+  std::vector<AtSpeed> speeds;
+};
+
+StudyRuns study_runs(const std::string& dir, const Catalogue& cat, std::vector<std::string> studies) {
+  StudyRuns s;
+  s.studies = std::move(studies);
+  s.data = load_runs(dir, cat, s.studies);
+  for (const RunData& d : s.data) s.all.push_back(&d);
+  sort_runs(s.all);
+  std::vector<double> v;
+  for (const RunData* r : s.all) v.push_back(r->run.v_shear);
+  for (const ValueCluster& c : cluster_values(v, kEqualBoTolerance)) {
+    StudyRuns::AtSpeed at{c.mean, {}};
+    for (std::size_t i : c.members) at.runs.push_back(s.all[i]);
+    sort_runs(at.runs);
+    s.speeds.push_back(std::move(at));
   }
-  const fs::path html_path =
-      o.out.empty() ? fs::path(o.dir) / "report" / "report.html" : fs::path(o.out);
-  const fs::path out_dir = html_path.has_parent_path() ? html_path.parent_path() : fs::path(".");
-  fs::create_directories(out_dir);
+  return s;
+}
 
-  // The runs of the studies, each once, in study and point order.
-  std::vector<RunData> data;
-  std::set<std::string> seen;
-  for (const std::string& s : studies)
-    for (const CatalogueRun& r : cat.runs(s))
-      if (seen.insert(r.id).second) data.push_back(load_run(o.dir, r, cat));
-  std::vector<const RunData*> all;
-  for (const RunData& d : data) all.push_back(&d);
-  sort_runs(all);
-  std::set<double> vs;
-  for (const RunData* r : all) vs.insert(r->run.v_shear);
-  auto at_v = [&](double v) {
-    std::vector<const RunData*> out;
-    for (const RunData* r : all)
-      if (r->run.v_shear == v) out.push_back(r);
-    return out;
-  };
+std::string heading(const std::string& id, const std::string& title) {
+  return fmt::format("<h2 id=\"{}\">{}</h2>\n", id, title);
+}
 
-  Report rep(out_dir.string(), o.png_converter);
-  std::string body;
-  auto h2 = [&](const std::string& id, const std::string& title) {
-    body += fmt::format("<h2 id=\"{}\">{}</h2>\n", id, title);
-  };
+// A run's φ map, or why it has none.
+std::string phi_slot(Report& rep, const RunData* r) {
+  const std::string stem = fmt::format("phi_{}", r->run.id);
+  if (const auto h = rep.again(stem)) return *h;
+  if (r->has_fields) return rep.figure(stem, phi_map(*r), phi_caption(*r));
+  return rep.placeholder(fmt::format("φ map, {}", run_title(*r)), r->why_no_fields());
+}
 
-  // Missing data, per run, listed up front (the figure slots say it again where they are empty).
-  for (const RunData* r : all) {
+// A run's last snapshot, or why it has none.
+std::string snapshot_slot(Report& rep, const RunData* r) {
+  if (const auto h = rep.again(fmt::format("snapshot_{}", r->run.id))) return *h;
+  if (r->snapshots.empty())
+    return rep.placeholder(fmt::format("snapshot, {}", run_title(*r)), r->why_no_snapshots());
+  try {
+    const SnapshotFrame f = load_last_snapshot(*r);
+    const std::string title =
+        fmt::format("γ = {:.4g} N/m, Bo = {:.4g}, V = {:g} m/s, t = {:.4g} s; colour v_x",
+                    r->run.gamma, r->run.bond, r->run.v_shear, f.time);
+    return rep.figure(fmt::format("snapshot_{}", r->run.id), snapshot_svg(f, title),
+                      snapshot_caption(*r, f), "snapshot");
+  } catch (const std::exception& e) {
+    return rep.placeholder(fmt::format("snapshot, {}", run_title(*r)), e.what());
+  }
+}
+
+// Missing data, per run, listed up front (the figure slots say it again where they are empty).
+void note_missing_data(Report& rep, const StudyRuns& s) {
+  for (const RunData* r : s.all) {
     for (const std::string& why :
          {r->why_no_series(), r->why_no_fields(), r->why_no_snapshots(), r->results_problem})
       if (!why.empty()) rep.note_missing(why);
   }
+}
 
-  // --- A/A0 against time ---------------------------------------------------------------------
-  h2("area", "Surface area A/A0 against time (paper Figs. 4 and 9)");
+std::string area_section(Report& rep, const StudyRuns& s) {
+  std::string body = heading("area", "Surface area A/A0 against time (paper Figs. 4 and 9)");
   body +=
       "<p>A is the projected cross-section under the surface profile (Simpson's rule over the "
       "strips, PHYSICS.md §5), A0 its value when shear starts; one curve per run.</p>\n";
-  for (double v : vs) {
+  for (const auto& [v, runs] : s.speeds) {
     std::vector<std::string> not_drawn;
-    const std::string svg = area_plot(at_v(v), fmt::format("A/A0, V = {:g} m/s", v), &not_drawn);
+    const std::string svg = area_plot(runs, fmt::format("A/A0, V = {:g} m/s", v), &not_drawn);
     body += rep.figure(
         fmt::format("area_V{:g}", v), svg,
         fmt::format("A/A0 against time at V = {:g} m/s, one curve per γ ({}).{}", v,
                     paper_figure(v, "4", "9"),
                     not_drawn.empty() ? "" : " Runs without a series are listed under the plot."));
   }
-  if (vs.empty()) body += rep.placeholder("A/A0 plots", "the study has no runs");
+  if (s.speeds.empty()) body += rep.placeholder("A/A0 plots", "the study has no runs");
+  return body;
+}
 
-  // --- φ maps --------------------------------------------------------------------------------
-  h2("phi", "Packing fraction φ(y, z) (paper Figs. 3 and 8)");
+// For each V, the smallest, a middle (nearest to the mean of the extremes) and the largest γ.
+std::string phi_section(Report& rep, const StudyRuns& s) {
+  std::string body = heading("phi", "Packing fraction φ(y, z) (paper Figs. 3 and 8)");
   body += fmt::format(
       "<p>Colour scale: viridis over φ ∈ [{:.2f}, {:.2f}], the same for every map (values outside "
       "are "
@@ -544,14 +584,7 @@ ReportOutcome write_study_report(const ReportOptions& o) {
       "middle "
       "(nearest to the mean of the extremes) and the largest γ of the study.</p>\n",
       kPhiLo, kPhiHi, kPhiEmpty);
-  auto phi_slot = [&](const RunData* r) {
-    const std::string stem = fmt::format("phi_{}", r->run.id);
-    if (const auto h = rep.again(stem)) return *h;
-    if (r->has_fields) return rep.figure(stem, phi_map(*r), phi_caption(*r));
-    return rep.placeholder(fmt::format("φ map, {}", run_title(*r)), r->why_no_fields());
-  };
-  for (double v : vs) {
-    const std::vector<const RunData*> runs = at_v(v);
+  for (const auto& [v, runs] : s.speeds) {
     const double rho_mode = most_common_rho(runs);
     std::vector<double> gammas;
     for (const RunData* r : runs)
@@ -571,13 +604,16 @@ ReportOutcome write_study_report(const ReportOptions& o) {
       std::vector<const RunData*> same;
       for (const RunData* r : runs)
         if (r->run.gamma == g) same.push_back(r);
-      body += phi_slot(representative(same, true, rho_mode));
+      body += phi_slot(rep, representative(same, true, rho_mode));
     }
     body += "</div>\n";
   }
+  return body;
+}
 
-  // --- regime: band or blocks ------------------------------------------------------------------
-  h2("regime", "Regime: shear band or rigid blocks, band width W(z) and surface (PHYSICS.md §6)");
+std::string regime_section(Report& rep, const StudyRuns& s) {
+  std::string body = heading(
+      "regime", "Regime: shear band or rigid blocks, band width W(z) and surface (PHYSICS.md §6)");
   body += fmt::format(
       "<p>At each height of the last field window, v_x(y) = (V/2) erf((y − y_c)/W) is fitted with "
       "y_c and W free (V the run's shear speed; GSL nonlinear least squares, ±1 standard error "
@@ -593,47 +629,47 @@ ReportOutcome write_study_report(const ReportOptions& o) {
       "strips, at least 2W + 2 d_p from y_c and 2 d_p from the walls; ± the block-averaged "
       "standard error over the samples. Definitions: study/regime.hpp.</p>\n",
       kMinR2, kBlocksWidth, 100 * kRigidTolerance);
-  {
-    std::set<double> widths;  // cell widths in d_p: in the labels when they differ
-    for (const RunData* r : all)
-      if (r->has_regime) widths.insert(std::round(r->regime.ly / r->regime.d_p));
-    std::string rows;
-    for (double v : vs) {
-      const std::vector<const RunData*> runs = at_v(v);
-      const LabelContext lc = label_context(runs);
-      std::vector<RegimeRun> rr;
-      for (const RunData* r : runs) {
-        std::string label = run_label(*r, lc);
-        if (widths.size() > 1 && r->has_regime)
-          label += fmt::format(", Ly = {:g} d_p", std::round(r->regime.ly / r->regime.d_p));
-        rr.push_back({label, r->has_regime ? &r->regime : nullptr, r->why_no_regime()});
-        if (!r->has_regime && r->has_fields) rep.note_missing("regime: " + r->why_no_regime());
-      }
-      body += fmt::format("<h3>V = {:g} m/s</h3>\n<div class=\"row\">\n", v);
-      body += rep.figure(fmt::format("regime_width_V{:g}", v),
-                         band_width_plot(rr, fmt::format("Band width W(z), V = {:g} m/s", v)),
-                         fmt::format("Band width W against height at V = {:g} m/s, one curve per "
-                                     "run, fitted heights only (regime in the legend).",
-                                     v));
-      body += rep.figure(fmt::format("regime_surface_V{:g}", v),
-                         surface_plot(rr, fmt::format("Surface z_surf(y) at the end of shear, V = {:g} m/s", v)),
-                         fmt::format("Surface profile at the end of shear at V = {:g} m/s (mean over "
-                                     "the samples of the last field window), one curve per run.",
-                                     v));
-      body += "</div>\n";
+  std::set<double> widths;  // cell widths in d_p: in the labels when they differ
+  for (const RunData* r : s.all)
+    if (r->has_regime) widths.insert(std::round(r->regime.ly / r->regime.d_p));
+  for (const auto& [v, runs] : s.speeds) {
+    const LabelContext lc = label_context(runs);
+    std::vector<RegimeRun> rr;
+    for (const RunData* r : runs) {
+      std::string label = run_label(*r, lc);
+      if (widths.size() > 1 && r->has_regime)
+        label += fmt::format(", Ly = {:g} d_p", std::round(r->regime.ly / r->regime.d_p));
+      rr.push_back({label, r->has_regime ? &r->regime : nullptr, r->why_no_regime()});
+      if (!r->has_regime && r->has_fields) rep.note_missing("regime: " + r->why_no_regime());
     }
-    for (const RunData* r : all)
-      rows += regime_table_row(
-          fmt::format("<code>{}</code>", html_escape(r->run.id)),
-          fmt::format("<td>{:.4g}</td><td>{:g}</td><td>{:g}</td><td>{:g}</td>", r->run.bond,
-                      r->run.gamma, r->run.rho_p, r->run.v_shear),
-          r->has_regime ? &r->regime : nullptr, r->why_no_regime());
-    if (vs.empty()) body += rep.placeholder("regime figures", "the study has no runs");
-    body += "<table>" + regime_table_header() + rows + "</table>\n";
+    body += fmt::format("<h3>V = {:g} m/s</h3>\n<div class=\"row\">\n", v);
+    body += rep.figure(fmt::format("regime_width_V{:g}", v),
+                       band_width_plot(rr, fmt::format("Band width W(z), V = {:g} m/s", v)),
+                       fmt::format("Band width W against height at V = {:g} m/s, one curve per "
+                                   "run, fitted heights only (regime in the legend).",
+                                   v));
+    body += rep.figure(fmt::format("regime_surface_V{:g}", v),
+                       surface_plot(rr, fmt::format("Surface z_surf(y) at the end of shear, V = {:g} m/s", v)),
+                       fmt::format("Surface profile at the end of shear at V = {:g} m/s (mean over "
+                                   "the samples of the last field window), one curve per run.",
+                                   v));
+    body += "</div>\n";
   }
+  std::string rows;
+  for (const RunData* r : s.all)
+    rows += regime_table_row(
+        fmt::format("<code>{}</code>", html_escape(r->run.id)),
+        fmt::format("<td>{:.4g}</td><td>{:g}</td><td>{:g}</td><td>{:g}</td>", r->run.bond,
+                    r->run.gamma, r->run.rho_p, r->run.v_shear),
+        r->has_regime ? &r->regime : nullptr, r->why_no_regime());
+  if (s.speeds.empty()) body += rep.placeholder("regime figures", "the study has no runs");
+  body += "<table>" + regime_table_header() + rows + "</table>\n";
+  return body;
+}
 
-  // --- snapshots -----------------------------------------------------------------------------
-  h2("snapshots", "Snapshots coloured by v_x (paper Figs. 2 and 5)");
+// The last snapshot of the driest and of the most cohesive run at each V.
+std::string snapshot_section(Report& rep, const StudyRuns& s) {
+  std::string body = heading("snapshots", "Snapshots coloured by v_x (paper Figs. 2 and 5)");
   body +=
       "<p>The last stored snapshot of the driest and of the most cohesive run at each V, seen "
       "along "
@@ -641,23 +677,7 @@ ReportOutcome write_study_report(const ReportOptions& o) {
       "through "
       "white 0 to red +V/2 (the glued wall grains' speeds; the paper's figures colour v_x the same "
       "way); glued grains have a dark outline.</p>\n";
-  auto snapshot_slot = [&](const RunData* r) {
-    if (const auto h = rep.again(fmt::format("snapshot_{}", r->run.id))) return *h;
-    if (r->snapshots.empty())
-      return rep.placeholder(fmt::format("snapshot, {}", run_title(*r)), r->why_no_snapshots());
-    try {
-      const SnapshotFrame f = read_snapshot(r->file);
-      const std::string title =
-          fmt::format("γ = {:.4g} N/m, Bo = {:.4g}, V = {:g} m/s, t = {:.4g} s; colour v_x",
-                      r->run.gamma, r->run.bond, r->run.v_shear, f.time);
-      return rep.figure(fmt::format("snapshot_{}", r->run.id), snapshot_svg(f, title),
-                        snapshot_caption(*r, f), "snapshot");
-    } catch (const std::exception& e) {
-      return rep.placeholder(fmt::format("snapshot, {}", run_title(*r)), e.what());
-    }
-  };
-  for (double v : vs) {
-    const std::vector<const RunData*> runs = at_v(v);
+  for (const auto& [v, runs] : s.speeds) {
     const double rho_mode = most_common_rho(runs);
     // Driest and most cohesive by Bo (γ alone does not order runs at different ρp).
     double bo_lo = runs.front()->run.bond, bo_hi = bo_lo;
@@ -671,13 +691,16 @@ ReportOutcome write_study_report(const ReportOptions& o) {
     body += fmt::format("<h3>V = {:g} m/s</h3>\n<div class=\"row\">\n", v);
     const RunData* a = representative(dry, false, rho_mode);
     const RunData* b = representative(wet, false, rho_mode);
-    body += snapshot_slot(a);
-    if (b != a) body += snapshot_slot(b);
+    body += snapshot_slot(rep, a);
+    if (b != a) body += snapshot_slot(rep, b);
     body += "</div>\n";
   }
+  return body;
+}
 
-  // --- equal Bo --------------------------------------------------------------------------------
-  h2("equal-bo", "Equal Bond number, different (γ, ρp) (paper Figs. 5–7)");
+// Runs at one V with equal Bo and different (γ, ρp) (study/analysis.hpp equal_bo_groups).
+std::string equal_bo_section(Report& rep, const StudyRuns& s) {
+  std::string body = heading("equal-bo", "Equal Bond number, different (γ, ρp) (paper Figs. 5–7)");
   body += fmt::format(
       "<p>Runs at the same V whose global Bo = 9γ / (4 ρp d_p² g) agrees to {:g} % but whose (γ, "
       "ρp) "
@@ -687,23 +710,15 @@ ReportOutcome write_study_report(const ReportOptions& o) {
       "PHYSICS.md §5.)</p>\n",
       100 * kEqualBoTolerance);
   int groups = 0;
-  for (double v : vs) {
-    const std::vector<const RunData*> runs = at_v(v);
-    std::vector<const RunData*> by_bo = runs;
-    std::stable_sort(by_bo.begin(), by_bo.end(),
-                     [](const RunData* a, const RunData* b) { return a->run.bond < b->run.bond; });
-    for (std::size_t i = 0; i < by_bo.size();) {
-      std::size_t j = i + 1;
-      while (j < by_bo.size() && by_bo[j]->run.bond <= by_bo[i]->run.bond * (1 + kEqualBoTolerance))
-        ++j;
-      std::vector<const RunData*> g(by_bo.begin() + static_cast<std::ptrdiff_t>(i),
-                                    by_bo.begin() + static_cast<std::ptrdiff_t>(j));
-      std::set<std::pair<double, double>> params;
-      for (const RunData* r : g) params.insert({r->run.gamma, r->run.rho_p});
-      const double bo = by_bo[i]->run.bond;
-      i = j;
-      if (params.size() < 2) continue;
+  for (const auto& [v, runs] : s.speeds) {
+    std::vector<double> bond, gamma, rho_p;
+    for (const RunData* r : runs)
+      bond.push_back(r->run.bond), gamma.push_back(r->run.gamma), rho_p.push_back(r->run.rho_p);
+    for (const ValueCluster& c : equal_bo_groups(bond, gamma, rho_p, kEqualBoTolerance)) {
       ++groups;
+      const double bo = bond[c.members.front()];  // the lowest of the group
+      std::vector<const RunData*> g;
+      for (std::size_t i : c.members) g.push_back(runs[i]);
       sort_runs(g);
       body += fmt::format("<h3>Bo ≈ {:.4g}, V = {:g} m/s</h3>\n", bo, v);
       body += "<div class=\"row\">\n";
@@ -712,25 +727,110 @@ ReportOutcome write_study_report(const ReportOptions& o) {
                      area_plot(g, fmt::format("A/A0 at Bo ≈ {:.4g}, V = {:g} m/s", bo, v), nullptr),
                      fmt::format("A/A0 of the runs at Bo ≈ {:.4g} (paper Fig. 7).", bo));
       body += "</div>\n<div class=\"row\">\n";
-      for (const RunData* r : g) body += phi_slot(r);
+      for (const RunData* r : g) body += phi_slot(rep, r);
       body += "</div>\n<div class=\"row\">\n";
-      for (const RunData* r : g) body += snapshot_slot(r);
+      for (const RunData* r : g) body += snapshot_slot(rep, r);
       body += "</div>\n";
     }
   }
-  if (groups == 0)
+  if (groups == 0) {
     body += fmt::format(
         "<p class=\"missing\">Not available: no two runs of this study at the same V have the same "
         "Bo (to {:g} %) with different (γ, ρp), so there is nothing to compare. A study with "
         "[[sweep.point]] entries or rho_p = [2000, 850] in a bond sweep makes such pairs "
         "(configs/studies/bond_collapse.toml).</p>\n",
         100 * kEqualBoTolerance);
-  if (groups == 0)
     rep.note_missing("equal-Bo comparison: no runs with equal Bo and different (γ, ρp)");
+  }
+  return body;
+}
 
-  // --- φ against Bo_loc and the fits
-  // --------------------------------------------------------------
-  h2("fit", "φ against the local Bond number, critical Bo_c (paper Fig. 10, eq. 9)");
+// φ against Bo_loc of the band cells at one V, both fits of eq. 9 and the paper's line; the fits'
+// rows of the table go to `fit_rows`.
+std::string fit_figure(Report& rep, double v, const std::vector<const RunData*>& runs,
+                       std::string& fit_rows) {
+  std::vector<double> bo, phi;
+  plot::XYPlot p;
+  p.title = fmt::format("φ against Bo_loc, band cells, V = {:g} m/s", v);
+  p.x_label = "Bo_loc";
+  p.y_label = "φ";
+  const LabelContext lc = label_context(runs);
+  std::size_t k = 0;
+  double x_hi = 0, y_lo = kPaperPhi0, y_hi = kPaperPhi0;
+  for (const RunData* r : runs) {
+    if (!r->has_fields) {
+      p.notes.push_back(fmt::format("not drawn: {}: {}", run_label(*r, lc), r->why_no_fields()));
+      continue;
+    }
+    plot::Curve c;
+    c.label = fmt::format("{} ({} cells)", run_label(*r, lc), r->pair_bo.size());
+    c.style = plot::Curve::Style::points;
+    c.width_px = 2.8;
+    c.color = plot::series_color(k++);
+    for (std::size_t i = 0; i < r->pair_bo.size(); ++i) {
+      if (!std::isfinite(r->pair_bo[i]) || !std::isfinite(r->pair_phi[i])) continue;
+      c.x.push_back(r->pair_bo[i]);
+      c.y.push_back(r->pair_phi[i]);
+      bo.push_back(r->pair_bo[i]);
+      phi.push_back(r->pair_phi[i]);
+      x_hi = std::max(x_hi, r->pair_bo[i]);
+      y_lo = std::min(y_lo, r->pair_phi[i]);
+      y_hi = std::max(y_hi, r->pair_phi[i]);
+    }
+    p.curves.push_back(std::move(c));
+  }
+  if (x_hi <= 0) x_hi = 1;
+  p.x_range = plot::Range{0, 1.05 * x_hi};
+  p.y_range = plot::Range{y_lo - 0.04 * (y_hi - y_lo + 0.05), y_hi + 0.04 * (y_hi - y_lo + 0.05)};
+  auto line = [&](const std::string& label, double phi0, double slope, Rgb color, bool dashed) {
+    plot::Curve c;
+    c.label = label;
+    c.x = {0, 1.05 * x_hi};
+    c.y = {phi0, phi0 + slope * 1.05 * x_hi};
+    c.color = color;
+    c.style = dashed ? plot::Curve::Style::dashed : plot::Curve::Style::line;
+    p.curves.push_back(std::move(c));
+  };
+  const std::optional<double> paper = paper_bo_c(v);
+  const std::string paper_cell = paper ? fmt::format("{:.2f}", *paper) : "—";
+  for (const bool fixed : {false, true}) {
+    const std::string kind = fixed ? fmt::format("φ0 fixed at {:.2f}", kPaperPhi0) : "φ0 free";
+    try {
+      const BondFit f = fixed ? fit_bond_fixed(bo, phi, kPaperPhi0) : fit_bond_free(bo, phi);
+      line(fmt::format("fit, {}: Bo_c = {:.4g}", kind, f.bo_c), f.phi0, f.slope, Rgb{0, 0, 0},
+           fixed);
+      fit_rows += fmt::format(
+          "<tr><td>{:g}</td><td>{}</td><td>{}</td><td>{}</td><td>{}</td><td>{}</td><td>{}</td>"
+          "<td>{}</td></tr>\n",
+          v, kind, f.n,
+          fixed ? fmt::format("{:.4f} (fixed)", f.phi0)
+                : fmt::format("{:.4f} [{:.4f}, {:.4f}]", f.phi0, f.phi0_lo, f.phi0_hi),
+          fmt::format("{} [{}, {}]", num(f.bo_c), num(f.bo_c_lo), num(f.bo_c_hi)), paper_cell,
+          fmt::format("{:.2f}", kPaperPhi0), num(f.residual_rms, 3));
+    } catch (const std::invalid_argument& e) {
+      fit_rows += fmt::format(
+          "<tr><td>{:g}</td><td>{}</td><td>{}</td><td colspan=\"2\" class=\"missing\">no fit: "
+          "{}</td>"
+          "<td>{}</td><td>{:.2f}</td><td>—</td></tr>\n",
+          v, kind, bo.size(), html_escape(e.what()), paper_cell, kPaperPhi0);
+      rep.note_missing(fmt::format("Bo_c fit ({}) at V = {:g} m/s: {}", kind, v, e.what()));
+      p.notes.push_back(fmt::format("no fit ({}): {}", kind, e.what()));
+    }
+  }
+  if (paper)
+    line(fmt::format("paper: Bo_c = {:.2f}", *paper), kPaperPhi0, -kPaperPhi0 / *paper,
+         Rgb{150, 150, 150}, false);
+  p.height = 440 + 16.0 * static_cast<double>(p.notes.size());
+  p.width = 860;
+  return rep.figure(fmt::format("phi_bo_V{:g}", v), plot::render(p),
+                    fmt::format("φ against Bo_loc of the shear-band cells at V = {:g} m/s ({}), "
+                                "{} points.",
+                                v, paper_figure(v, "10a", "10b"), bo.size()));
+}
+
+std::string fit_section(Report& rep, const StudyRuns& s) {
+  std::string body =
+      heading("fit", "φ against the local Bond number, critical Bo_c (paper Fig. 10, eq. 9)");
   body += fmt::format(
       "<p>Each point is one shear-band cell of a run's last field window: its local Bond number "
       "Bo_loc = F_max / (p ⟨d⟩²) and its φ. Fitted to all points at one V: φ = φ0 (1 − Bo_loc / "
@@ -742,169 +842,76 @@ ReportOutcome write_study_report(const ReportOptions& o) {
       "method).</p>\n",
       kPaperPhi0, kPaperPhi0);
   std::string fit_rows;
-  for (double v : vs) {
-    const std::vector<const RunData*> runs = at_v(v);
-    std::vector<double> bo, phi;
-    plot::XYPlot p;
-    p.title = fmt::format("φ against Bo_loc, band cells, V = {:g} m/s", v);
-    p.x_label = "Bo_loc";
-    p.y_label = "φ";
-    const LabelContext lc = label_context(runs);
-    std::size_t k = 0;
-    double x_hi = 0, y_lo = kPaperPhi0, y_hi = kPaperPhi0;
-    for (const RunData* r : runs) {
-      if (!r->has_fields) {
-        p.notes.push_back(fmt::format("not drawn: {}: {}", run_label(*r, lc), r->why_no_fields()));
-        continue;
-      }
-      plot::Curve c;
-      c.label = fmt::format("{} ({} cells)", run_label(*r, lc), r->pair_bo.size());
-      c.style = plot::Curve::Style::points;
-      c.width_px = 2.8;
-      c.color = plot::series_color(k++);
-      for (std::size_t i = 0; i < r->pair_bo.size(); ++i) {
-        if (!std::isfinite(r->pair_bo[i]) || !std::isfinite(r->pair_phi[i])) continue;
-        c.x.push_back(r->pair_bo[i]);
-        c.y.push_back(r->pair_phi[i]);
-        bo.push_back(r->pair_bo[i]);
-        phi.push_back(r->pair_phi[i]);
-        x_hi = std::max(x_hi, r->pair_bo[i]);
-        y_lo = std::min(y_lo, r->pair_phi[i]);
-        y_hi = std::max(y_hi, r->pair_phi[i]);
-      }
-      p.curves.push_back(std::move(c));
-    }
-    if (x_hi <= 0) x_hi = 1;
-    p.x_range = plot::Range{0, 1.05 * x_hi};
-    p.y_range = plot::Range{y_lo - 0.04 * (y_hi - y_lo + 0.05), y_hi + 0.04 * (y_hi - y_lo + 0.05)};
-    auto line = [&](const std::string& label, double phi0, double slope, Rgb color, bool dashed) {
-      plot::Curve c;
-      c.label = label;
-      c.x = {0, 1.05 * x_hi};
-      c.y = {phi0, phi0 + slope * 1.05 * x_hi};
-      c.color = color;
-      c.style = dashed ? plot::Curve::Style::dashed : plot::Curve::Style::line;
-      p.curves.push_back(std::move(c));
-    };
-    const std::optional<double> paper = paper_bo_c(v);
-    const std::string paper_cell = paper ? fmt::format("{:.2f}", *paper) : "—";
-    for (const bool fixed : {false, true}) {
-      const std::string kind = fixed ? fmt::format("φ0 fixed at {:.2f}", kPaperPhi0) : "φ0 free";
-      try {
-        const BondFit f = fixed ? fit_bond_fixed(bo, phi, kPaperPhi0) : fit_bond_free(bo, phi);
-        line(fmt::format("fit, {}: Bo_c = {:.4g}", kind, f.bo_c), f.phi0, f.slope, Rgb{0, 0, 0},
-             fixed);
-        fit_rows += fmt::format(
-            "<tr><td>{:g}</td><td>{}</td><td>{}</td><td>{}</td><td>{}</td><td>{}</td><td>{}</td>"
-            "<td>{}</td></tr>\n",
-            v, kind, f.n,
-            fixed ? fmt::format("{:.4f} (fixed)", f.phi0)
-                  : fmt::format("{:.4f} [{:.4f}, {:.4f}]", f.phi0, f.phi0_lo, f.phi0_hi),
-            fmt::format("{} [{}, {}]", num(f.bo_c), num(f.bo_c_lo), num(f.bo_c_hi)), paper_cell,
-            fmt::format("{:.2f}", kPaperPhi0), num(f.residual_rms, 3));
-      } catch (const std::invalid_argument& e) {
-        fit_rows += fmt::format(
-            "<tr><td>{:g}</td><td>{}</td><td>{}</td><td colspan=\"2\" class=\"missing\">no fit: "
-            "{}</td>"
-            "<td>{}</td><td>{:.2f}</td><td>—</td></tr>\n",
-            v, kind, bo.size(), html_escape(e.what()), paper_cell, kPaperPhi0);
-        rep.note_missing(fmt::format("Bo_c fit ({}) at V = {:g} m/s: {}", kind, v, e.what()));
-        p.notes.push_back(fmt::format("no fit ({}): {}", kind, e.what()));
-      }
-    }
-    if (paper)
-      line(fmt::format("paper: Bo_c = {:.2f}", *paper), kPaperPhi0, -kPaperPhi0 / *paper,
-           Rgb{150, 150, 150}, false);
-    p.height = 440 + 16.0 * static_cast<double>(p.notes.size());
-    p.width = 860;
-    body += rep.figure(fmt::format("phi_bo_V{:g}", v), plot::render(p),
-                       fmt::format("φ against Bo_loc of the shear-band cells at V = {:g} m/s ({}), "
-                                   "{} points.",
-                                   v, paper_figure(v, "10a", "10b"), bo.size()));
-  }
+  for (const auto& [v, runs] : s.speeds) body += fit_figure(rep, v, runs, fit_rows);
   body +=
       "<table><tr><th>V (m/s)</th><th>fit</th><th>pairs</th><th>φ0 [95 %]</th><th>Bo_c [95 %]</th>"
       "<th>paper Bo_c</th><th>paper φ0</th><th>residual rms</th></tr>\n" +
       fit_rows + "</table>\n";
+  return body;
+}
 
-  // --- collapse verdicts ------------------------------------------------------------------------
-  h2("collapse", "Collapse at equal Bo: verdicts");
-  {
-    std::map<std::size_t, int> sizes;
-    for (const RunData* r : all)
-      if (r->has_fields) ++sizes[r->phi.size()];
-    std::size_t grid = 0;
-    int best = 0;
-    for (const auto& [n, c] : sizes)
-      if (c > best) grid = n, best = c;
-    std::vector<CollapseRun> cr;
-    std::vector<std::string> skipped;
-    for (const RunData* r : all) {
-      if (!r->has_series) continue;
-      try {
-        CollapseRun c;
-        c.id = r->run.id;
-        c.bond = r->run.bond;
-        c.gamma = r->run.gamma;
-        c.rho_p = r->run.rho_p;
-        c.v_shear = r->run.v_shear;
-        // The stationary value over the last quarter of the shear time (as study/results.hpp).
-        c.a_over_a0 = stationary_value(r->t, r->a, 0.75 * r->t.back());
-        c.phi = r->has_fields && r->phi.size() == grid ? r->phi : std::vector<double>(grid, kNaN);
-        cr.push_back(std::move(c));
-      } catch (const std::invalid_argument& e) {
-        skipped.push_back(fmt::format("run {}: {}", r->run.id, e.what()));
-      }
-    }
-    body += fmt::format(
-        "<p>collapse_check (study/analysis.hpp) over the runs with a series: runs at one V whose "
-        "Bo "
-        "agrees to {:g} % form a group; a group passes when its stationary A/A0 (mean over the "
-        "last "
-        "quarter of the shear time, block-averaging error) and φ fields differ by less than half "
-        "the difference to the nearest other Bo (absolute thresholds when there is none).</p>\n",
-        100 * kEqualBoTolerance);
-    try {
-      const std::vector<CollapseVerdict> verdicts = collapse_check(cr, 0.5, kEqualBoTolerance);
-      if (verdicts.empty()) {
-        body +=
-            "<p class=\"missing\">No verdict: no Bo has two or more runs at the same V, so nothing "
-            "can collapse or fail to.</p>\n";
-        rep.note_missing("collapse check: no Bo with two or more runs at one V");
-      } else {
-        body +=
-            "<table><tr><th>V (m/s)</th><th>Bo</th><th>runs</th><th>max ΔA/A0</th><th>φ rms "
-            "diff.</th><th>threshold A/A0</th><th>threshold "
-            "φ</th><th>verdict</th><th>explanation</th>"
-            "</tr>\n";
-        for (const CollapseVerdict& c : verdicts) {
-          std::string ids;
-          for (const auto& id : c.ids) ids += (ids.empty() ? "" : "<br>") + html_escape(id);
-          body += fmt::format(
-              "<tr><td>{:g}</td><td>{:.4g}</td><td><code>{}</code></td><td>{}</td><td>{}</"
-              "td><td>{}</td>"
-              "<td>{}</td><td class=\"{}\">{}</td><td>{}</td></tr>\n",
-              c.v_shear, c.bond, ids, num(c.max_a_diff, 3), num(c.phi_rms_diff, 3),
-              num(c.threshold_a, 3), num(c.threshold_phi, 3), c.pass ? "pass" : "fail",
-              c.pass ? "pass" : "fail", html_escape(c.explanation));
-        }
-        body += "</table>\n";
-      }
-    } catch (const std::invalid_argument& e) {
-      body += fmt::format("<p class=\"missing\">No verdict: {}</p>\n", html_escape(e.what()));
-      rep.note_missing(fmt::format("collapse check: {}", e.what()));
-    }
-    for (const auto& s : skipped) {
-      body += fmt::format("<p class=\"missing\">Left out of the check: {}</p>\n", html_escape(s));
-      rep.note_missing("collapse check: left out " + s);
-    }
+// collapse_check (study/analysis.hpp) over the runs with a series, from collapse_inputs.
+std::string collapse_section(Report& rep, const StudyRuns& s) {
+  std::string body = heading("collapse", "Collapse at equal Bo: verdicts");
+  std::vector<CollapseSource> sources;
+  for (const RunData* r : s.all) {
+    CollapseSource c{r->run.id, r->run.bond, r->run.gamma, r->run.rho_p, r->run.v_shear, {}, {}, {}};
+    if (r->has_series) c.t = r->t, c.a_over_a0 = r->a;
+    if (r->has_fields) c.phi = r->phi;
+    sources.push_back(c);
   }
+  const CollapseInputs in = collapse_inputs(sources);
+  body += fmt::format(
+      "<p>collapse_check (study/analysis.hpp) over the runs with a series: runs at one V whose "
+      "Bo "
+      "agrees to {:g} % form a group; a group passes when its stationary A/A0 (mean over the "
+      "last "
+      "quarter of the shear time, block-averaging error) and φ fields differ by less than half "
+      "the difference to the nearest other Bo (absolute thresholds when there is none).</p>\n",
+      100 * kEqualBoTolerance);
+  try {
+    const std::vector<CollapseVerdict> verdicts = collapse_check(in.runs, 0.5, kEqualBoTolerance);
+    if (verdicts.empty()) {
+      body +=
+          "<p class=\"missing\">No verdict: no Bo has two or more runs at the same V, so nothing "
+          "can collapse or fail to.</p>\n";
+      rep.note_missing("collapse check: no Bo with two or more runs at one V");
+    } else {
+      body +=
+          "<table><tr><th>V (m/s)</th><th>Bo</th><th>runs</th><th>max ΔA/A0</th><th>φ rms "
+          "diff.</th><th>threshold A/A0</th><th>threshold "
+          "φ</th><th>verdict</th><th>explanation</th>"
+          "</tr>\n";
+      for (const CollapseVerdict& c : verdicts) {
+        std::string ids;
+        for (const auto& id : c.ids) ids += (ids.empty() ? "" : "<br>") + html_escape(id);
+        body += fmt::format(
+            "<tr><td>{:g}</td><td>{:.4g}</td><td><code>{}</code></td><td>{}</td><td>{}</"
+            "td><td>{}</td>"
+            "<td>{}</td><td class=\"{}\">{}</td><td>{}</td></tr>\n",
+            c.v_shear, c.bond, ids, num(c.max_a_diff, 3), num(c.phi_rms_diff, 3),
+            num(c.threshold_a, 3), num(c.threshold_phi, 3), c.pass ? "pass" : "fail",
+            c.pass ? "pass" : "fail", html_escape(c.explanation));
+      }
+      body += "</table>\n";
+    }
+  } catch (const std::invalid_argument& e) {
+    body += fmt::format("<p class=\"missing\">No verdict: {}</p>\n", html_escape(e.what()));
+    rep.note_missing(fmt::format("collapse check: {}", e.what()));
+  }
+  for (const auto& l : in.left_out) {
+    body += fmt::format("<p class=\"missing\">Left out of the check: {}</p>\n", html_escape(l));
+    rep.note_missing("collapse check: left out " + l);
+  }
+  return body;
+}
 
-  // --- the run table ----------------------------------------------------------------------------
-  h2("runs", "Runs");
-  // The swept scene keys of the studies (their scene columns), a column each after V.
+// One row per run, in study and point order, with the swept scene keys of the studies (their
+// scene columns) a column each after V.
+std::string run_table_section(const StudyRuns& s, const Catalogue& cat) {
+  std::string body = heading("runs", "Runs");
   std::vector<std::string> scene_keys;
-  for (const std::string& st : studies) {
+  for (const std::string& st : s.studies) {
     const std::vector<std::string> own = cat.study(st)->scene_keys;
     for (const std::string& k : own)
       if (std::find(scene_keys.begin(), scene_keys.end(), k) == scene_keys.end()) scene_keys.push_back(k);
@@ -916,7 +923,7 @@ ReportOutcome write_study_report(const ReportOptions& o) {
       "<th>status</th><th>simulated shear time (s)</th><th>wall time "
       "(s)</th><th>particle-steps/s</th>"
       "<th>A/A0 stationary</th><th>band φ</th><th>data</th></tr>\n";
-  for (const RunData& d : data) {
+  for (const RunData& d : s.data) {
     auto res = [&](const char* key) {
       const auto it = d.results.find(key);
       return it == d.results.end() ? kNaN : it->second;
@@ -951,58 +958,59 @@ ReportOutcome write_study_report(const ReportOptions& o) {
         num(res("band_phi"), 4), d.done() ? have : "—");
   }
   body += "</table>\n";
+  return body;
+}
 
-  // --- provenance -------------------------------------------------------------------------------
-  h2("provenance", "Provenance");
-  {
-    char host[256] = {};
-    ::gethostname(host, sizeof host - 1);
-    std::set<std::string> hosts, builds;
-    for (const RunData& d : data) {
-      if (!d.run.host.empty()) hosts.insert(d.run.host);
-      for (const CatalogueAttempt& a : cat.attempts(d.run.id))
-        if (!a.host.empty()) hosts.insert(a.host);
-      if (!d.run.wetdem_version.empty())
-        builds.insert(fmt::format("wetdem {} (git {})", d.run.wetdem_version, d.run.git_commit));
-    }
-    auto joined = [](const std::set<std::string>& s) {
-      std::string out;
-      for (const auto& x : s) out += (out.empty() ? "" : ", ") + html_escape(x);
-      return out.empty() ? std::string("—") : out;
-    };
-    const std::time_t now = std::chrono::system_clock::to_time_t(std::chrono::system_clock::now());
-    std::tm tm{};
-    gmtime_r(&now, &tm);
-    char when[32];
-    std::strftime(when, sizeof when, "%Y-%m-%dT%H:%M:%SZ", &tm);
-    body += fmt::format(
-        "<table><tr><th>report written by</th><td>wetdem {} (git {}) on {} at {}</td></tr>\n"
-        "<tr><th>runs computed by</th><td>{}</td></tr>\n<tr><th>run hosts</th><td>{}</td></tr>\n"
-        "<tr><th>study directory</th><td><code>{}</code></td></tr></table>\n",
-        html_escape(kVersion), html_escape(kGitCommit), html_escape(host), when, joined(builds),
-        joined(hosts), html_escape(fs::absolute(o.dir).lexically_normal().string()));
-    for (const std::string& s : studies) {
-      const auto st = cat.study(s);
-      if (!st) continue;
-      body += fmt::format(
-          "<h3>Study {}</h3>\n<p>File <code>{}</code>, registered {}, updated {}. "
-          "{}</p>\n<pre>{}</pre>\n",
-          html_escape(st->name), html_escape(st->file), html_escape(st->created),
-          html_escape(st->updated), html_escape(st->convention), html_escape(st->text));
-    }
+std::string provenance_section(const StudyRuns& s, const Catalogue& cat, const std::string& dir) {
+  std::string body = heading("provenance", "Provenance");
+  char host[256] = {};
+  ::gethostname(host, sizeof host - 1);
+  std::set<std::string> hosts, builds;
+  for (const RunData& d : s.data) {
+    if (!d.run.host.empty()) hosts.insert(d.run.host);
+    for (const CatalogueAttempt& a : cat.attempts(d.run.id))
+      if (!a.host.empty()) hosts.insert(a.host);
+    if (!d.run.wetdem_version.empty())
+      builds.insert(fmt::format("wetdem {} (git {})", d.run.wetdem_version, d.run.git_commit));
   }
+  auto joined = [](const std::set<std::string>& set) {
+    std::string out;
+    for (const auto& x : set) out += (out.empty() ? "" : ", ") + html_escape(x);
+    return out.empty() ? std::string("—") : out;
+  };
+  const std::time_t now = std::chrono::system_clock::to_time_t(std::chrono::system_clock::now());
+  std::tm tm{};
+  gmtime_r(&now, &tm);
+  char when[32];
+  std::strftime(when, sizeof when, "%Y-%m-%dT%H:%M:%SZ", &tm);
+  body += fmt::format(
+      "<table><tr><th>report written by</th><td>wetdem {} (git {}) on {} at {}</td></tr>\n"
+      "<tr><th>runs computed by</th><td>{}</td></tr>\n<tr><th>run hosts</th><td>{}</td></tr>\n"
+      "<tr><th>study directory</th><td><code>{}</code></td></tr></table>\n",
+      html_escape(kVersion), html_escape(kGitCommit), html_escape(host), when, joined(builds),
+      joined(hosts), html_escape(fs::absolute(dir).lexically_normal().string()));
+  for (const std::string& name : s.studies) {
+    const auto st = cat.study(name);
+    if (!st) continue;
+    body += fmt::format(
+        "<h3>Study {}</h3>\n<p>File <code>{}</code>, registered {}, updated {}. "
+        "{}</p>\n<pre>{}</pre>\n",
+        html_escape(st->name), html_escape(st->file), html_escape(st->created),
+        html_escape(st->updated), html_escape(st->convention), html_escape(st->text));
+  }
+  return body;
+}
 
-  // --- the page
-  // -----------------------------------------------------------------------------------
-  ReportOutcome& out = rep.outcome();
-  out.png_note = rep.png_note();
+// The page's head: style, title, the run counts, the contents and the missing data the sections
+// found.
+std::string page_head(const StudyRuns& s, const ReportOutcome& out) {
   std::string study_names;
-  for (const auto& s : studies) study_names += (study_names.empty() ? "" : ", ") + s;
+  for (const auto& name : s.studies) study_names += (study_names.empty() ? "" : ", ") + name;
   std::map<std::string, int> by_status;
-  for (const RunData& d : data) ++by_status[d.run.status];
+  for (const RunData& d : s.data) ++by_status[d.run.status];
   std::string counts;
-  for (const auto& [s, n] : by_status)
-    counts += fmt::format("{}{} {}", counts.empty() ? "" : ", ", n, s);
+  for (const auto& [st, n] : by_status)
+    counts += fmt::format("{}{} {}", counts.empty() ? "" : ", ", n, st);
   std::string head = fmt::format(
       "<!DOCTYPE html>\n<html lang=\"en\">\n<head>\n<meta charset=\"utf-8\">\n"
       "<title>wetdem study report: {0}</title>\n<style>\n"
@@ -1029,7 +1037,7 @@ ReportOutcome write_study_report(const ReportOptions& o) {
       "cohesive granular media</i>. {1} runs ({2}). Every figure is inline; each is also a "
       "separate "
       "SVG{3} file next to this page.</p>\n",
-      html_escape(study_names), data.size(), html_escape(counts),
+      html_escape(study_names), s.data.size(), html_escape(counts),
       out.png_note.empty() ? " and PNG" : "");
   if (!out.png_note.empty())
     head += fmt::format("<p class=\"missing\">{}</p>\n", html_escape(out.png_note));
@@ -1049,7 +1057,51 @@ ReportOutcome write_study_report(const ReportOptions& o) {
     for (const auto& m : out.missing) head += "<li>" + html_escape(m) + "</li>\n";
     head += "</ul>\n";
   }
-  Report::write_file(html_path.string(), head + body + "</body>\n</html>\n");
+  return head;
+}
+
+// The studies of the report: all of the catalogue's, or the one asked for.
+std::vector<std::string> report_studies(const Catalogue& cat, const ReportOptions& o) {
+  std::vector<std::string> studies = cat.studies();
+  if (o.study.empty()) return studies;
+  if (std::find(studies.begin(), studies.end(), o.study) == studies.end()) {
+    std::string known;
+    for (const auto& s : studies) known += (known.empty() ? "" : ", ") + s;
+    throw std::runtime_error(fmt::format("{}: no study '{}' (the catalogue has: {})", o.dir,
+                                         o.study, known.empty() ? "none" : known));
+  }
+  return {o.study};
+}
+
+}  // namespace
+
+ReportOutcome write_study_report(const ReportOptions& o) {
+  const fs::path catalogue_file = fs::path(o.dir) / "catalogue.sqlite";
+  if (!fs::exists(catalogue_file))
+    throw std::runtime_error(fmt::format("{}: no study catalogue (catalogue.sqlite) here", o.dir));
+  const Catalogue cat = Catalogue::open(catalogue_file.string());
+  std::vector<std::string> studies = report_studies(cat, o);
+  const fs::path html_path =
+      o.out.empty() ? fs::path(o.dir) / "report" / "report.html" : fs::path(o.out);
+  const fs::path out_dir = html_path.has_parent_path() ? html_path.parent_path() : fs::path(".");
+  fs::create_directories(out_dir);
+
+  const StudyRuns runs = study_runs(o.dir, cat, std::move(studies));
+  Report rep(out_dir.string(), o.png_converter);
+  note_missing_data(rep, runs);
+  std::string body = area_section(rep, runs);
+  body += phi_section(rep, runs);
+  body += regime_section(rep, runs);
+  body += snapshot_section(rep, runs);
+  body += equal_bo_section(rep, runs);
+  body += fit_section(rep, runs);
+  body += collapse_section(rep, runs);
+  body += run_table_section(runs, cat);
+  body += provenance_section(runs, cat, o.dir);
+
+  ReportOutcome& out = rep.outcome();
+  out.png_note = rep.png_note();
+  Report::write_file(html_path.string(), page_head(runs, out) + body + "</body>\n</html>\n");
   out.html = html_path.string();
   return out;
 }

@@ -9,9 +9,12 @@
 #include <cmath>
 #include <cstddef>
 #include <limits>
+#include <map>
 #include <numeric>
+#include <set>
 #include <stdexcept>
 #include <string>
+#include <utility>
 #include <vector>
 
 namespace wetdem {
@@ -48,35 +51,6 @@ void check_slope(const char* who, double slope) {
 // The two-sided 95 % Student t quantile.
 double t95(double dof) { return gsl_cdf_tdist_Pinv(0.975, dof); }
 
-// Consecutive runs (in `order`) whose `key` lies within rel_tol of the first one of the cluster.
-// Measured from the first member, not the previous one, so that a slow drift cannot chain
-// distinct values into one cluster.
-template <class Key>
-std::vector<std::vector<std::size_t>> cluster(std::vector<std::size_t> order, Key key,
-                                              double rel_tol) {
-  std::stable_sort(order.begin(), order.end(),
-                   [&](std::size_t a, std::size_t b) { return key(a) < key(b); });
-  std::vector<std::vector<std::size_t>> out;
-  for (std::size_t i : order) {
-    if (!out.empty()) {
-      const double first = key(out.back().front());
-      if (std::abs(key(i) - first) <= rel_tol * std::abs(first)) {
-        out.back().push_back(i);
-        continue;
-      }
-    }
-    out.push_back({i});
-  }
-  return out;
-}
-
-double mean_of(const std::vector<CollapseRun>& runs, const std::vector<std::size_t>& members,
-               double CollapseRun::*field) {
-  std::vector<double> v;
-  for (std::size_t i : members) v.push_back(runs[i].*field);
-  return gsl_stats_mean(v.data(), 1, v.size());
-}
-
 // |ΔA/A0| in combined standard errors; 0 when equal, infinite when unequal with no error,
 // NaN when an error is unknown.
 double in_sigmas(const StationaryValue& a, const StationaryValue& b) {
@@ -88,6 +62,78 @@ double in_sigmas(const StationaryValue& a, const StationaryValue& b) {
 }
 
 }  // namespace
+
+std::vector<ValueCluster> cluster_values(const std::vector<double>& values,
+                                         std::vector<std::size_t> members, double rel_tol) {
+  std::stable_sort(members.begin(), members.end(),
+                   [&](std::size_t a, std::size_t b) { return values[a] < values[b]; });
+  std::vector<ValueCluster> out;
+  for (std::size_t i : members) {
+    if (!out.empty()) {
+      const double first = values[out.back().members.front()];
+      if (std::abs(values[i] - first) <= rel_tol * std::abs(first)) {
+        out.back().members.push_back(i);
+        continue;
+      }
+    }
+    out.push_back({0, {i}});
+  }
+  for (ValueCluster& c : out) {
+    std::vector<double> v;
+    for (std::size_t i : c.members) v.push_back(values[i]);
+    c.mean = gsl_stats_mean(v.data(), 1, v.size());
+  }
+  return out;
+}
+
+std::vector<ValueCluster> cluster_values(const std::vector<double>& values, double rel_tol) {
+  std::vector<std::size_t> all(values.size());
+  std::iota(all.begin(), all.end(), std::size_t{0});
+  return cluster_values(values, std::move(all), rel_tol);
+}
+
+std::vector<ValueCluster> equal_bo_groups(const std::vector<double>& bond,
+                                          const std::vector<double>& gamma,
+                                          const std::vector<double>& rho_p, double rel_tol) {
+  std::vector<ValueCluster> out;
+  for (ValueCluster& c : cluster_values(bond, rel_tol)) {
+    std::set<std::pair<double, double>> params;
+    for (std::size_t i : c.members) params.insert({gamma[i], rho_p[i]});
+    if (params.size() >= 2) out.push_back(std::move(c));
+  }
+  return out;
+}
+
+CollapseInputs collapse_inputs(const std::vector<CollapseSource>& sources) {
+  std::map<std::size_t, int> sizes;
+  for (const CollapseSource& s : sources)
+    if (!s.phi.empty()) ++sizes[s.phi.size()];
+  std::size_t grid = 0;
+  int best = 0;
+  for (const auto& [n, c] : sizes)
+    if (c > best) grid = n, best = c;
+  CollapseInputs out;
+  for (const CollapseSource& s : sources) {
+    if (s.t.empty()) continue;
+    try {
+      CollapseRun c;
+      c.id = s.id;
+      c.bond = s.bond;
+      c.gamma = s.gamma;
+      c.rho_p = s.rho_p;
+      c.v_shear = s.v_shear;
+      c.a_over_a0 = stationary_value(std::vector<double>(s.t.begin(), s.t.end()),
+                                     std::vector<double>(s.a_over_a0.begin(), s.a_over_a0.end()),
+                                     0.75 * s.t.back());
+      c.phi = s.phi.size() == grid ? std::vector<double>(s.phi.begin(), s.phi.end())
+                                   : std::vector<double>(grid, nan);
+      out.runs.push_back(std::move(c));
+    } catch (const std::invalid_argument& e) {
+      out.left_out.push_back(fmt::format("run {}: {}", s.id, e.what()));
+    }
+  }
+  return out;
+}
 
 BondFit fit_bond_free(const std::vector<double>& bo_local, const std::vector<double>& phi) {
   constexpr const char* who = "fit_bond_free";
@@ -239,23 +285,20 @@ std::vector<CollapseVerdict> collapse_check(const std::vector<CollapseRun>& runs
       throw std::invalid_argument(
           fmt::format("{}: run {} has Bo = {} and V = {}", who, r.id, r.bond, r.v_shear));
 
-  std::vector<std::size_t> all(runs.size());
-  std::iota(all.begin(), all.end(), std::size_t{0});
+  std::vector<double> speeds, bonds;
+  for (const CollapseRun& r : runs) speeds.push_back(r.v_shear), bonds.push_back(r.bond);
   std::vector<CollapseVerdict> out;
-  for (const auto& at_v : cluster(
-           all, [&](std::size_t i) { return runs[i].v_shear; }, rel_tol)) {
-    const auto by_bo = cluster(
-        at_v, [&](std::size_t i) { return runs[i].bond; }, rel_tol);
+  for (const ValueCluster& at_v : cluster_values(speeds, rel_tol)) {
+    const std::vector<ValueCluster> by_bo = cluster_values(bonds, at_v.members, rel_tol);
     std::vector<double> bo(by_bo.size());
-    for (std::size_t g = 0; g < by_bo.size(); ++g)
-      bo[g] = mean_of(runs, by_bo[g], &CollapseRun::bond);
+    for (std::size_t g = 0; g < by_bo.size(); ++g) bo[g] = by_bo[g].mean;
 
     for (std::size_t g = 0; g < by_bo.size(); ++g) {
-      const auto& members = by_bo[g];
+      const auto& members = by_bo[g].members;
       if (members.size() < 2) continue;  // nothing to compare: no verdict
       CollapseVerdict v;
       v.bond = bo[g];
-      v.v_shear = mean_of(runs, at_v, &CollapseRun::v_shear);
+      v.v_shear = at_v.mean;
       for (std::size_t i : members) v.ids.push_back(runs[i].id);
 
       // Within the group: the largest pairwise differences. NaN A/A0 propagates (and fails);
@@ -286,7 +329,7 @@ std::vector<CollapseVerdict> collapse_check(const std::vector<CollapseRun>& runs
       if (nb != by_bo.size()) {
         v.neighbour_bond = bo[nb];
         for (std::size_t i : members)
-          for (std::size_t j : by_bo[nb]) {
+          for (std::size_t j : by_bo[nb].members) {
             const double da = std::abs(runs[i].a_over_a0.mean - runs[j].a_over_a0.mean);
             if (!std::isnan(da))
               v.neighbour_a_diff =

@@ -4,6 +4,7 @@
 // Bond number.
 #include <cstddef>
 #include <optional>
+#include <span>
 #include <string>
 #include <vector>
 
@@ -60,6 +61,32 @@ struct CollapseRun {
   std::vector<double> phi;  // same grid for all runs compared
 };
 
+// Runs count as having the same Bo when they agree to 5 %: the paper's own Bond-invariance pair
+// (γ = 0.16 N/m at 2000 kg/m³ and 0.07 N/m at 850 kg/m³) is 17.13 against 17.63 by its formula,
+// 2.9 % apart (PHYSICS.md §5). The report groups runs by V and by Bo, and runs the collapse check,
+// with this tolerance.
+inline constexpr double kEqualBoTolerance = 0.05;
+
+// Values that agree to rel_tol, as the collapse check groups V and Bo: `members` (indices into
+// `values`) stably sorted by value and cut into clusters of the values within rel_tol of the
+// cluster's lowest (relative to it; measured from the lowest, not the previous one, so that a slow
+// drift cannot chain distinct values into one cluster). Clusters in ascending order; within one,
+// equal values keep their order in `members`. `mean` is the mean of the members' values.
+struct ValueCluster {
+  double mean = 0;
+  std::vector<std::size_t> members;
+};
+std::vector<ValueCluster> cluster_values(const std::vector<double>& values,
+                                         std::vector<std::size_t> members, double rel_tol);
+// Every index of `values`.
+std::vector<ValueCluster> cluster_values(const std::vector<double>& values, double rel_tol);
+
+// The clusters of equal Bo (cluster_values of `bond` to rel_tol) whose runs differ in (γ, ρp):
+// the runs that test whether Bo alone governs the flow. Indices are into the three vectors.
+std::vector<ValueCluster> equal_bo_groups(const std::vector<double>& bond,
+                                          const std::vector<double>& gamma,
+                                          const std::vector<double>& rho_p, double rel_tol);
+
 // Runs at the same V and Bo (each to rel_tol, relative to the lowest value of the cluster; in
 // practice different (γ, ρp) at one Bo) form a group. A Bo with a single run at its V gives no
 // verdict: there is nothing to compare. Runs at different V are never grouped or compared.
@@ -89,6 +116,23 @@ struct CollapseVerdict {
 std::vector<CollapseVerdict> collapse_check(const std::vector<CollapseRun>& runs, double fraction = 0.5,
                                             double rel_tol = 0.01, double abs_a = 0.005,
                                             double abs_phi = 0.01);
+
+// What a run recorded, as the collapse check's input is made from it: its A/A0 series (t in s of
+// shear; empty: no series) and the φ field of its last window (empty: none).
+struct CollapseSource {
+  std::string id;
+  double bond = 0, gamma = 0, rho_p = 0, v_shear = 0;
+  std::span<const double> t, a_over_a0, phi;
+};
+struct CollapseInputs {
+  std::vector<CollapseRun> runs;
+  std::vector<std::string> left_out;  // "run ID: why", for a series stationary_value refuses
+};
+// The collapse check's runs, in the order given: runs without a series are not part of it; A/A0 is
+// the stationary value over the last quarter of the shear time (t >= 0.75 t_end, as
+// study/results.hpp); φ is the run's field when it has the grid most runs with a field share (the
+// smaller on a tie), else all NaN on that grid (not compared).
+CollapseInputs collapse_inputs(const std::vector<CollapseSource>& sources);
 
 // RMS over cells where both fields are finite; NaN if there is none. Throws on a size mismatch.
 double field_rms_difference(const std::vector<double>& a, const std::vector<double>& b);

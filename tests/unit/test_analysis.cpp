@@ -12,6 +12,7 @@
 #include <functional>
 #include <limits>
 #include <memory>
+#include <span>
 #include <stdexcept>
 #include <string>
 #include <vector>
@@ -522,6 +523,63 @@ TEST(AnalysisCollapse, BadInputThrows) {
   EXPECT_NE(b.find("run b has Bo = nan"), std::string::npos) << b;
   const std::string f = invalid_argument_message([&] { collapse_check({}, 0); });
   EXPECT_NE(f.find("fraction = 0 must be positive"), std::string::npos) << f;
+}
+
+// ----- grouping: cluster_values, equal_bo_groups, collapse_inputs -----
+
+TEST(AnalysisGrouping, ClustersAreMeasuredFromTheLowestValue) {
+  // 1.00, 1.04 and 1.08 at 5 %: 1.08 is 8 % above the lowest, so it starts a new cluster even
+  // though it is within 5 % of 1.04 (no chaining). Equal values keep their order.
+  const std::vector<double> v{1.08, 1.00, 2.0, 1.04, 1.00};
+  const std::vector<ValueCluster> c = cluster_values(v, 0.05);
+  ASSERT_EQ(c.size(), 3u);
+  EXPECT_EQ(c[0].members, (std::vector<std::size_t>{1, 4, 3}));
+  EXPECT_NEAR(c[0].mean, (1.00 + 1.00 + 1.04) / 3, 1e-15);
+  EXPECT_EQ(c[1].members, (std::vector<std::size_t>{0}));
+  EXPECT_EQ(c[2].members, (std::vector<std::size_t>{2}));
+  EXPECT_EQ(c[2].mean, 2.0);
+  // A subset, in the order given for ties; exact values at tolerance 0.
+  const std::vector<ValueCluster> s = cluster_values(v, {4, 2, 1}, 0);
+  ASSERT_EQ(s.size(), 2u);
+  EXPECT_EQ(s[0].members, (std::vector<std::size_t>{4, 1}));
+  EXPECT_EQ(s[1].members, (std::vector<std::size_t>{2}));
+  EXPECT_TRUE(cluster_values({}, 0.05).empty());
+}
+
+TEST(AnalysisGrouping, EqualBoGroupsNeedDifferentGammaAndRho) {
+  // The paper's pair, 17.13 and 17.63 (2.9 % apart), a replica of one of them, and a dry run.
+  const std::vector<double> bond{17.63, 0, 17.13, 17.13};
+  const std::vector<double> gamma{0.07, 0, 0.16, 0.16};
+  const std::vector<double> rho{850, 2000, 2000, 2000};
+  const std::vector<ValueCluster> g = equal_bo_groups(bond, gamma, rho, kEqualBoTolerance);
+  ASSERT_EQ(g.size(), 1u);
+  EXPECT_EQ(g[0].members, (std::vector<std::size_t>{2, 3, 0}));
+  // Replicas alone (one (γ, ρp)) test nothing.
+  EXPECT_TRUE(equal_bo_groups({17.13, 17.13}, {0.16, 0.16}, {2000, 2000}, 0.05).empty());
+}
+
+TEST(AnalysisGrouping, CollapseInputsFromRecordedSeriesAndFields) {
+  // Series t = 0..7 s: the last quarter is t >= 5.25, samples 6 and 7.
+  const std::vector<double> t{0, 1, 2, 3, 4, 5, 6, 7}, a{1, 1, 1, 1, 1, 1, 1.02, 1.04};
+  const std::vector<double> phi4{0.5, 0.5, 0.5, 0.5}, phi6(6, 0.55), bad_t{0, 2, 1};
+  const std::vector<CollapseSource> sources{
+      {"a", 10, 0.16, 2000, 0.016, t, a, phi4},
+      {"b", 10, 0.07, 875, 0.016, t, a, phi6},    // on another grid: φ all NaN
+      {"c", 10, 0.07, 875, 0.016, {}, {}, phi4},  // no series: not an input, but its grid counts
+      {"d", 10, 0.07, 875, 0.016, bad_t, std::span<const double>(a).first(3), {}},
+  };
+  const CollapseInputs in = collapse_inputs(sources);
+  ASSERT_EQ(in.runs.size(), 2u);
+  EXPECT_EQ(in.runs[0].id, "a");
+  EXPECT_NEAR(in.runs[0].a_over_a0.mean, 1.03, 1e-15);
+  EXPECT_EQ(in.runs[0].a_over_a0.samples, 2u);
+  EXPECT_EQ(in.runs[0].phi, phi4);
+  EXPECT_EQ(in.runs[1].id, "b");
+  ASSERT_EQ(in.runs[1].phi.size(), 4u);
+  EXPECT_TRUE(std::isnan(in.runs[1].phi[0]));
+  ASSERT_EQ(in.left_out.size(), 1u);
+  EXPECT_NE(in.left_out[0].find("run d: stationary_value: t decreases"), std::string::npos)
+      << in.left_out[0];
 }
 
 }  // namespace
