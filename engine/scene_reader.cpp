@@ -234,222 +234,268 @@ struct MaterialInput {
   std::optional<double> restitution_radius;
 };
 
-Scene build(const toml::table& root, const std::string& file, const SceneLimits& limits) {
-  Scene s;
-  s.file = file;
-  const Reader top(root, "", "the scene", kTopKeys, file);
-  auto sub = [&](const toml::table& t, std::string_view name, bool array) {
+// One reader per table, in the order the tables are checked (which decides the message when a
+// scene has several mistakes): [simulation], [domain], [[material]], [[pair]], [[particle]],
+// [[wall]], [cell], [output] and its tables; then what needs several tables: the damping from a
+// restitution (the particles' radii), the periodic images, stop_when_stationary and the time steps.
+class SceneReader {
+ public:
+  SceneReader(const toml::table& root, const std::string& file, const SceneLimits& limits)
+      : root_(root), file_(file), limits_(limits), top_(root, "", "the scene", kTopKeys, file) {
+    s_.file = file;
+  }
+
+  Scene build() && {
+    simulation();
+    domain();
+    materials();
+    pairs();
+    particles();
+    walls();
+    cell();
+    // Nothing to simulate is a mistake (a [[particle]] table misspelt as [particle], say).
+    if (s_.particles.empty())
+      throw InputError(fmt::format("{}: particle: expected at least one [[particle]] (or a [cell], "
+                                   "which generates them), got none",
+                                   location(root_.source(), file_)));
+    output();
+    restitution_damping();
+    periodic_images();
+    stationarity();
+    time_steps();
+    return std::move(s_);
+  }
+
+ private:
+  Reader sub(const toml::table& t, std::string_view name, bool array) const {
     return Reader(t, std::string(name),
                   array ? fmt::format("[[{}]]", name) : fmt::format("[{}]", name),
-                  kTableKeys.at(name), file);
-  };
+                  kTableKeys.at(name), file_);
+  }
+  Reader sim() const { return sub(*sim_t_, "simulation", false); }
+  Reader dom() const { return sub(*root_["domain"].as_table(), "domain", false); }
 
   // [simulation]
-  const toml::table* sim_t = table_of(top, "simulation");
-  if (!sim_t)
-    throw InputError(fmt::format("{}: simulation: missing required table [simulation]",
-                                 location(root.source(), file)));
-  const Reader sim = sub(*sim_t, "simulation", false);
-  const toml::table* cell_t = table_of(top, "cell");
-  // A cell's time steps default to its stability bounds, known once the cell is generated.
-  const std::optional<double> dt_given = sim.maybe_number("dt", kPositive);
-  if (!cell_t) s.dt = sim.require(dt_given, "dt");
-  s.duration = sim.number("duration", kPositive);
-  s.gravity = sim.vec3("gravity", s.gravity);
-  sim.triple("periodic", "booleans", [&](int k, const toml::node& e, const std::string& name) {
-    if (!e.is_boolean())
-      sim.fail(e, name, fmt::format("expected true or false, got {}", type_name(e)));
-    s.periodic[static_cast<std::size_t>(k)] = e.as_boolean()->get();
-  });
-  s.skin = sim.maybe_number("skin", kPositive);
-  s.sort = sim.maybe_boolean("sort");
-  if (const toml::table* st = table_of(sim, "stop_when_stationary")) {
-    const Reader r = sub(*st, "simulation.stop_when_stationary", false);
-    StationaritySpec sp;
-    sp.window = r.number("window", sp.window, kPositive);
-    sp.tolerance = r.number("tolerance", sp.tolerance, kPositive);
-    s.stop_when_stationary = sp;
+  void simulation() {
+    Scene& s = s_;
+    sim_t_ = table_of(top_, "simulation");
+    if (!sim_t_)
+      throw InputError(fmt::format("{}: simulation: missing required table [simulation]",
+                                   location(root_.source(), file_)));
+    const Reader sim = this->sim();
+    cell_t_ = table_of(top_, "cell");
+    // A cell's time steps default to its stability bounds, known once the cell is generated.
+    dt_given_ = sim.maybe_number("dt", kPositive);
+    if (!cell_t_) s.dt = sim.require(dt_given_, "dt");
+    s.duration = sim.number("duration", kPositive);
+    s.gravity = sim.vec3("gravity", s.gravity);
+    sim.triple("periodic", "booleans", [&](int k, const toml::node& e, const std::string& name) {
+      if (!e.is_boolean())
+        sim.fail(e, name, fmt::format("expected true or false, got {}", type_name(e)));
+      s.periodic[static_cast<std::size_t>(k)] = e.as_boolean()->get();
+    });
+    s.skin = sim.maybe_number("skin", kPositive);
+    s.sort = sim.maybe_boolean("sort");
+    if (const toml::table* st = table_of(sim, "stop_when_stationary")) {
+      const Reader r = sub(*st, "simulation.stop_when_stationary", false);
+      StationaritySpec sp;
+      sp.window = r.number("window", sp.window, kPositive);
+      sp.tolerance = r.number("tolerance", sp.tolerance, kPositive);
+      s.stop_when_stationary = sp;
+    }
+    if (auto seed = sim.maybe_integer("seed", kNonNegative))
+      s.seed = static_cast<std::uint64_t>(*seed);
   }
-  if (auto seed = sim.maybe_integer("seed", kNonNegative))
-    s.seed = static_cast<std::uint64_t>(*seed);
 
   // [domain]
-  const bool any_periodic = s.periodic[0] || s.periodic[1] || s.periodic[2];
-  if (const toml::table* dom_t = table_of(top, "domain")) {
-    const Reader dom = sub(*dom_t, "domain", false);
-    s.domain_min = dom.vec3("min");
-    s.domain_max = dom.vec3("max");
-    for (int k = 0; k < 3; ++k)
-      if (!s.periodic[static_cast<std::size_t>(k)]) {
-        continue;
-      } else if (!(s.domain_min[k] < s.domain_max[k])) {
-        dom.fail(*dom.node("max"), "max",
-                 fmt::format("expected max > min on the periodic axis {}, got max = {} <= min = {}",
-                             "xyz"[k], s.domain_max[k], s.domain_min[k]));
-      } else if (!std::isfinite(s.domain_max[k] - s.domain_min[k])) {
-        dom.fail(*dom.node("max"), "max",
-                 fmt::format("expected a finite periodic length max - min along {}, got {} - ({})",
-                             "xyz"[k], s.domain_max[k], s.domain_min[k]));
-      }
-  } else if (any_periodic) {
-    sim.fail(*sim.node("periodic"), "periodic",
-             "a periodic axis needs a [domain] table with min and max");
+  void domain() {
+    Scene& s = s_;
+    const bool any_periodic = s.periodic[0] || s.periodic[1] || s.periodic[2];
+    if (const toml::table* dom_t = table_of(top_, "domain")) {
+      const Reader dom = sub(*dom_t, "domain", false);
+      s.domain_min = dom.vec3("min");
+      s.domain_max = dom.vec3("max");
+      for (int k = 0; k < 3; ++k)
+        if (!s.periodic[static_cast<std::size_t>(k)]) {
+          continue;
+        } else if (!(s.domain_min[k] < s.domain_max[k])) {
+          dom.fail(*dom.node("max"), "max",
+                   fmt::format("expected max > min on the periodic axis {}, got max = {} <= min = {}",
+                               "xyz"[k], s.domain_max[k], s.domain_min[k]));
+        } else if (!std::isfinite(s.domain_max[k] - s.domain_min[k])) {
+          dom.fail(*dom.node("max"), "max",
+                   fmt::format("expected a finite periodic length max - min along {}, got {} - ({})",
+                               "xyz"[k], s.domain_max[k], s.domain_min[k]));
+        }
+    } else if (any_periodic) {
+      const Reader sim = this->sim();
+      sim.fail(*sim.node("periodic"), "periodic",
+               "a periodic axis needs a [domain] table with min and max");
+    }
   }
 
   // [[material]]: all but the damping, which needs the particles' radii.
-  std::map<std::string, std::pair<int, const toml::node*>>
-      material_at;  // name -> (index, name node)
-  std::vector<std::string> material_names;
-  std::vector<MaterialInput> inputs;
-  for (const toml::table* t : tables_of(top, "material")) {
-    const Reader r = sub(*t, "material", true);
-    Material m;
-    m.name = r.require(r.maybe_string("name"), "name");
-    if (m.name.empty()) r.fail(*r.node("name"), "name", "expected a non-empty name");
-    if (auto [it, fresh] =
-            material_at.try_emplace(m.name, static_cast<int>(s.materials.size()), r.node("name"));
-        !fresh)
-      r.fail(*r.node("name"), "name",
-             fmt::format("duplicate material '{}' {}", m.name, first_at(*it->second.second)));
-    m.density = r.number("density", kPositive);
-    m.poisson_ratio = r.number("poisson_ratio", Range{-1, 0.5, false, false});
-    auto e = r.maybe_number("youngs_modulus", kPositive);
-    auto e_star = r.maybe_number("effective_modulus", kPositive);
-    if (e && e_star)
-      r.fail(*r.node("effective_modulus"), "effective_modulus",
-             "give either youngs_modulus or effective_modulus, not both");
-    if (!e && !e_star) r.missing("youngs_modulus", " (or 'effective_modulus')");
-    m.youngs_modulus = e ? *e : 2.0 * (1.0 - m.poisson_ratio * m.poisson_ratio) * *e_star;
+  void materials() {
+    Scene& s = s_;
+    for (const toml::table* t : tables_of(top_, "material")) {
+      const Reader r = sub(*t, "material", true);
+      Material m;
+      m.name = r.require(r.maybe_string("name"), "name");
+      if (m.name.empty()) r.fail(*r.node("name"), "name", "expected a non-empty name");
+      if (auto [it, fresh] =
+              material_at_.try_emplace(m.name, static_cast<int>(s.materials.size()), r.node("name"));
+          !fresh)
+        r.fail(*r.node("name"), "name",
+               fmt::format("duplicate material '{}' {}", m.name, first_at(*it->second.second)));
+      m.density = r.number("density", kPositive);
+      m.poisson_ratio = r.number("poisson_ratio", Range{-1, 0.5, false, false});
+      auto e = r.maybe_number("youngs_modulus", kPositive);
+      auto e_star = r.maybe_number("effective_modulus", kPositive);
+      if (e && e_star)
+        r.fail(*r.node("effective_modulus"), "effective_modulus",
+               "give either youngs_modulus or effective_modulus, not both");
+      if (!e && !e_star) r.missing("youngs_modulus", " (or 'effective_modulus')");
+      m.youngs_modulus = e ? *e : 2.0 * (1.0 - m.poisson_ratio * m.poisson_ratio) * *e_star;
 
-    MaterialInput in{t, nullptr, std::nullopt};
-    DampingSource src;
-    if (auto restitution = r.maybe_number("restitution", Range{0, 1, false, true})) {
-      if (r.node("damping_an"))
-        r.fail(*r.node("damping_an"), "damping_an",
-               "give either damping_an or restitution (with restitution_velocity), not both");
-      src.from_restitution = true;
-      src.restitution = *restitution;
-      if (!r.node("restitution_velocity"))
-        r.missing("restitution_velocity", " (the impact speed of the restitution target)");
-      src.restitution_velocity = r.number("restitution_velocity", kPositive);
-      in.restitution = r.node("restitution");
-      in.restitution_radius = r.maybe_number("restitution_radius", kPositive);
-    } else {
-      for (auto key : {"restitution_velocity", "restitution_radius"})
-        if (r.node(key)) r.fail(*r.node(key), key, "only meaningful with restitution");
-      m.damping_an = r.number("damping_an", 0.0, kNonNegative);
+      MaterialInput in{t, nullptr, std::nullopt};
+      DampingSource src;
+      if (auto restitution = r.maybe_number("restitution", Range{0, 1, false, true})) {
+        if (r.node("damping_an"))
+          r.fail(*r.node("damping_an"), "damping_an",
+                 "give either damping_an or restitution (with restitution_velocity), not both");
+        src.from_restitution = true;
+        src.restitution = *restitution;
+        if (!r.node("restitution_velocity"))
+          r.missing("restitution_velocity", " (the impact speed of the restitution target)");
+        src.restitution_velocity = r.number("restitution_velocity", kPositive);
+        in.restitution = r.node("restitution");
+        in.restitution_radius = r.maybe_number("restitution_radius", kPositive);
+      } else {
+        for (auto key : {"restitution_velocity", "restitution_radius"})
+          if (r.node(key)) r.fail(*r.node(key), key, "only meaningful with restitution");
+        m.damping_an = r.number("damping_an", 0.0, kNonNegative);
+      }
+      m.friction = r.number("friction", 0.0, kNonNegative);
+      m.rolling_friction = r.number("rolling_friction", 0.0, kNonNegative);
+      m.surface_tension = r.number("surface_tension", 0.0, kNonNegative);
+      m.contact_angle = radians(r.number("contact_angle_deg", 0.0, kContactAngleDeg));
+      m.bridge_volume = r.number("bridge_volume", 0.0, kNonNegative);
+      if (m.surface_tension > 0 && !(m.bridge_volume > 0)) {
+        if (!r.node("bridge_volume"))
+          r.missing("bridge_volume", " (needed when surface_tension > 0)");
+        r.fail(*r.node("bridge_volume"), "bridge_volume",
+               "expected a number > 0 when surface_tension > 0, got 0");
+      }
+      m.capillary_form = capillary_form(r, "capillary_form");
+      material_names_.push_back(m.name);
+      s.materials.push_back(std::move(m));
+      s.damping_sources.push_back(src);
+      inputs_.push_back(in);
     }
-    m.friction = r.number("friction", 0.0, kNonNegative);
-    m.rolling_friction = r.number("rolling_friction", 0.0, kNonNegative);
-    m.surface_tension = r.number("surface_tension", 0.0, kNonNegative);
-    m.contact_angle = radians(r.number("contact_angle_deg", 0.0, kContactAngleDeg));
-    m.bridge_volume = r.number("bridge_volume", 0.0, kNonNegative);
-    if (m.surface_tension > 0 && !(m.bridge_volume > 0)) {
-      if (!r.node("bridge_volume"))
-        r.missing("bridge_volume", " (needed when surface_tension > 0)");
-      r.fail(*r.node("bridge_volume"), "bridge_volume",
-             "expected a number > 0 when surface_tension > 0, got 0");
-    }
-    m.capillary_form = capillary_form(r, "capillary_form");
-    material_names.push_back(m.name);
-    s.materials.push_back(std::move(m));
-    s.damping_sources.push_back(src);
-    inputs.push_back(in);
   }
 
-  auto material = [&](const Reader& r, const toml::node& n, std::string_view key) {
+  // The index of the material named by n.
+  int material(const Reader& r, const toml::node& n, std::string_view key) const {
     if (!n.is_string())
       r.fail(n, key, fmt::format("expected a material name, got {}", type_name(n)));
-    auto it = material_at.find(n.as_string()->get());
-    if (it == material_at.end())
+    auto it = material_at_.find(n.as_string()->get());
+    if (it == material_at_.end())
       r.fail(n, key,
              fmt::format("unknown material '{}' (known: {})", n.as_string()->get(),
-                         join(material_names)));
+                         join(material_names_)));
     return it->second.first;
-  };
+  }
 
   // [[pair]]
-  std::map<std::pair<int, int>, const toml::node*> pair_at;  // (a, b), a <= b
-  for (const toml::table* t : tables_of(top, "pair")) {
-    const Reader r = sub(*t, "pair", true);
-    PairOverride p;
-    const toml::array* names = r.node("materials") ? r.node("materials")->as_array() : nullptr;
-    if (!r.node("materials")) r.missing("materials");
-    if (!names || names->size() != 2)
-      r.fail(*r.node("materials"), "materials", "expected an array of 2 material names");
-    p.a = material(r, *names->get(0), "materials[0]");
-    p.b = material(r, *names->get(1), "materials[1]");
-    if (auto [it, fresh] = pair_at.try_emplace(std::minmax(p.a, p.b), names); !fresh)
-      r.fail(*names, "materials",
-             fmt::format("duplicate pair ({}, {}) {}", s.materials[p.a].name, s.materials[p.b].name,
-                         first_at(*it->second)));
-    p.friction = r.maybe_number("friction", kNonNegative);
-    p.rolling_friction = r.maybe_number("rolling_friction", kNonNegative);
-    p.damping_an = r.maybe_number("damping_an", kNonNegative);
-    p.surface_tension = r.maybe_number("surface_tension", kNonNegative);
-    if (auto deg = r.maybe_number("contact_angle_deg", kContactAngleDeg))
-      p.contact_angle = radians(*deg);
-    p.bridge_volume = r.maybe_number("bridge_volume", kNonNegative);
-    if (r.node("capillary_form")) p.capillary_form = capillary_form(r, "capillary_form");
-    s.pairs.push_back(p);
+  void pairs() {
+    Scene& s = s_;
+    std::map<std::pair<int, int>, const toml::node*> pair_at;  // (a, b), a <= b
+    for (const toml::table* t : tables_of(top_, "pair")) {
+      const Reader r = sub(*t, "pair", true);
+      PairOverride p;
+      const toml::array* names = r.node("materials") ? r.node("materials")->as_array() : nullptr;
+      if (!r.node("materials")) r.missing("materials");
+      if (!names || names->size() != 2)
+        r.fail(*r.node("materials"), "materials", "expected an array of 2 material names");
+      p.a = material(r, *names->get(0), "materials[0]");
+      p.b = material(r, *names->get(1), "materials[1]");
+      if (auto [it, fresh] = pair_at.try_emplace(std::minmax(p.a, p.b), names); !fresh)
+        r.fail(*names, "materials",
+               fmt::format("duplicate pair ({}, {}) {}", s.materials[p.a].name, s.materials[p.b].name,
+                           first_at(*it->second)));
+      p.friction = r.maybe_number("friction", kNonNegative);
+      p.rolling_friction = r.maybe_number("rolling_friction", kNonNegative);
+      p.damping_an = r.maybe_number("damping_an", kNonNegative);
+      p.surface_tension = r.maybe_number("surface_tension", kNonNegative);
+      if (auto deg = r.maybe_number("contact_angle_deg", kContactAngleDeg))
+        p.contact_angle = radians(*deg);
+      p.bridge_volume = r.maybe_number("bridge_volume", kNonNegative);
+      if (r.node("capillary_form")) p.capillary_form = capillary_form(r, "capillary_form");
+      s.pairs.push_back(p);
+    }
   }
 
   // [[particle]]
-  std::map<std::int64_t, const toml::node*> particle_at;  // id -> id node
-  std::vector<std::string> particle_ids;
-  for (const toml::table* t : tables_of(top, "particle")) {
-    const Reader r = sub(*t, "particle", true);
-    ParticleSpec p;
-    p.id = r.require(r.maybe_integer("id"), "id");
-    if (auto [it, fresh] = particle_at.try_emplace(p.id, r.node("id")); !fresh)
-      r.fail(*r.node("id"), "id", fmt::format("duplicate id {} {}", p.id, first_at(*it->second)));
-    if (!r.node("material")) r.missing("material");
-    p.material = material(r, *r.node("material"), "material");
-    p.radius = r.number("radius", kPositive);
-    p.position = r.vec3("position");
-    p.velocity = r.vec3("velocity", {});
-    p.angular_velocity = r.vec3("angular_velocity", {});
-    p.fixed = r.maybe_boolean("fixed").value_or(false);
-    particle_ids.push_back(fmt::format("{}", p.id));
-    s.particles.push_back(p);
-  }
-  if (!particle_at.empty()) {
-    const auto [lo, hi] = std::pair(particle_at.begin(), std::prev(particle_at.end()));
-    if (!ids_are_dense(lo->first, hi->first, particle_at.size()))
-      top.fail(*hi->second, "particle.id",
-               fmt::format("expected ids spread over at most 4 N + 1024 = {} values for N = {} "
-                           "particles, got ids from {} to {}",
-                           4 * particle_at.size() + 1024, particle_at.size(), lo->first, hi->first));
+  void particles() {
+    Scene& s = s_;
+    for (const toml::table* t : tables_of(top_, "particle")) {
+      const Reader r = sub(*t, "particle", true);
+      ParticleSpec p;
+      p.id = r.require(r.maybe_integer("id"), "id");
+      if (auto [it, fresh] = particle_at_.try_emplace(p.id, r.node("id")); !fresh)
+        r.fail(*r.node("id"), "id", fmt::format("duplicate id {} {}", p.id, first_at(*it->second)));
+      if (!r.node("material")) r.missing("material");
+      p.material = material(r, *r.node("material"), "material");
+      p.radius = r.number("radius", kPositive);
+      p.position = r.vec3("position");
+      p.velocity = r.vec3("velocity", {});
+      p.angular_velocity = r.vec3("angular_velocity", {});
+      p.fixed = r.maybe_boolean("fixed").value_or(false);
+      particle_ids_.push_back(fmt::format("{}", p.id));
+      s.particles.push_back(p);
+    }
+    if (!particle_at_.empty()) {
+      const auto [lo, hi] = std::pair(particle_at_.begin(), std::prev(particle_at_.end()));
+      if (!ids_are_dense(lo->first, hi->first, particle_at_.size()))
+        top_.fail(*hi->second, "particle.id",
+                 fmt::format("expected ids spread over at most 4 N + 1024 = {} values for N = {} "
+                             "particles, got ids from {} to {}",
+                             4 * particle_at_.size() + 1024, particle_at_.size(), lo->first, hi->first));
+    }
   }
 
   // [[wall]]
-  for (const toml::table* t : tables_of(top, "wall")) {
-    const Reader r = sub(*t, "wall", true);
-    WallSpec w;
-    w.point = r.vec3("point");
-    const Vec3 n = r.vec3("normal");
-    if (!(norm(n) > 0) || !std::isfinite(norm(n)))
-      r.fail(*r.node("normal"), "normal",
-             fmt::format("expected a nonzero vector, got [{}, {}, {}]", n.x, n.y, n.z));
-    w.normal = n * (1.0 / norm(n));
-    w.velocity = r.vec3("velocity", {});
-    w.rigid = r.maybe_boolean("rigid").value_or(false);
-    if (auto m = r.node("material")) {
-      if (w.rigid)
-        r.fail(*r.node("rigid"), "rigid", "give either material or rigid = true, not both");
-      w.material = material(r, *m, "material");
+  void walls() {
+    Scene& s = s_;
+    for (const toml::table* t : tables_of(top_, "wall")) {
+      const Reader r = sub(*t, "wall", true);
+      WallSpec w;
+      w.point = r.vec3("point");
+      const Vec3 n = r.vec3("normal");
+      if (!(norm(n) > 0) || !std::isfinite(norm(n)))
+        r.fail(*r.node("normal"), "normal",
+               fmt::format("expected a nonzero vector, got [{}, {}, {}]", n.x, n.y, n.z));
+      w.normal = n * (1.0 / norm(n));
+      w.velocity = r.vec3("velocity", {});
+      w.rigid = r.maybe_boolean("rigid").value_or(false);
+      if (auto m = r.node("material")) {
+        if (w.rigid)
+          r.fail(*r.node("rigid"), "rigid", "give either material or rigid = true, not both");
+        w.material = material(r, *m, "material");
+      }
+      s.walls.push_back(w);
     }
-    s.walls.push_back(w);
   }
 
   // [cell]: generates the bed, the glued grains and the walls.
-  std::optional<double> deposition_dt;
-  const toml::node* deposition_dt_node = nullptr;
-  if (cell_t) {
-    const Reader r = sub(*cell_t, "cell", false);
+  void cell() {
+    Scene& s = s_;
+    if (!cell_t_) return;
+    const Reader r = sub(*cell_t_, "cell", false);
+    const Reader sim = this->sim();
     for (auto key : {"particle", "wall", "domain"})
-      if (top.node(key))
-        top.fail(*top.node(key), key, "not allowed with [cell]: the cell generates its particles, walls and domain");
+      if (top_.node(key))
+        top_.fail(*top_.node(key), key, "not allowed with [cell]: the cell generates its particles, walls and domain");
     if (sim.node("periodic"))
       sim.fail(*sim.node("periodic"), "periodic", "not allowed with [cell]: the cell is periodic in x");
     CellSpec c;
@@ -491,10 +537,10 @@ Scene build(const toml::table& root, const std::string& file, const SceneLimits&
                "cell.deposition.until_height_drift (in d_p/s)");
       c.until_rms_speed = d.number("until_rms_speed", c.until_rms_speed, kPositive);
       c.until_height_drift = d.number("until_height_drift", c.until_height_drift, kPositive);
-      deposition_dt = d.maybe_number("dt", kPositive);
-      deposition_dt_node = d.node("dt");
+      deposition_dt_ = d.maybe_number("dt", kPositive);
+      deposition_dt_node_ = d.node("dt");
     }
-    check_cell_size(r, c, limits);
+    check_cell_size(r, c, limits_);
     const CellLayout layout = build_cell(c);
     if (layout.mobile.empty())
       r.fail(r.node("fill_height_dp") ? *r.node("fill_height_dp") : r.table(), "fill_height_dp",
@@ -511,22 +557,26 @@ Scene build(const toml::table& root, const std::string& file, const SceneLimits&
     s.domain_min = {0, 0, 0};
     s.domain_max = {layout.lx, layout.ly, layout.lz};
     s.cell = c;
-    for (const auto& p : s.particles) particle_at.emplace(p.id, cell_t);
+    for (const auto& p : s.particles) particle_at_.emplace(p.id, cell_t_);
   }
 
-  // Nothing to simulate is a mistake (a [[particle]] table misspelt as [particle], say).
-  if (s.particles.empty())
-    throw InputError(fmt::format("{}: particle: expected at least one [[particle]] (or a [cell], "
-                                 "which generates them), got none",
-                                 location(root.source(), file)));
-
-  // [output], [[output.trace]]
-  if (const toml::table* out_t = table_of(top, "output")) {
+  // [output]: [output.series], [output.snapshots], [output.fields], [[output.trace]]
+  void output() {
+    const toml::table* out_t = table_of(top_, "output");
+    if (!out_t) return;
     const Reader out = sub(*out_t, "output", false);
+    series(out);
+    snapshots(out);
+    fields(out);
+    traces(out);
+  }
+
+  void series(const Reader& out) {
+    Scene& s = s_;
     if (const toml::table* ser_t = table_of(out, "series")) {
       const Reader r = sub(*ser_t, "output.series", false);
-      if (!cell_t)
-        top.fail(*out.node("series"), "output.series",
+      if (!cell_t_)
+        top_.fail(*out.node("series"), "output.series",
                  "needs a [cell]: the series measure the shear cell's surface and walls");
       SeriesSpec ss;
       ss.every = r.number("every", kPositive);
@@ -534,13 +584,17 @@ Scene build(const toml::table& root, const std::string& file, const SceneLimits&
       ss.strips = static_cast<int>(r.maybe_integer("strips", Range{4, 100000, true, true}).value_or(50));
       // The surface profile's grid: strips x bins of bin_width_dp along x (engine/observers/surface.cpp).
       const double bins = std::max(1.0, std::round(s.cell->size_dp[0] / ss.bin_width_dp));
-      if (!(bins * ss.strips <= limits.max_grid_cells))
+      if (!(bins * ss.strips <= limits_.max_grid_cells))
         r.fail(r.node("bin_width_dp") ? *r.node("bin_width_dp") : r.table(), "bin_width_dp",
                fmt::format("expected a surface profile of at most {:g} bins (strips x bins along "
                            "x), got {} x {:.3g} = {:.3g}; use a larger bin_width_dp or fewer strips",
-                           limits.max_grid_cells, ss.strips, bins, bins * ss.strips));
+                           limits_.max_grid_cells, ss.strips, bins, bins * ss.strips));
       s.series = ss;
     }
+  }
+
+  void snapshots(const Reader& out) {
+    Scene& s = s_;
     if (const toml::table* snap_t = table_of(out, "snapshots")) {
       const Reader r = sub(*snap_t, "output.snapshots", false);
       const toml::node* tn = r.node("times");
@@ -559,10 +613,14 @@ Scene build(const toml::table& root, const std::string& file, const SceneLimits&
       std::sort(sp.times.begin(), sp.times.end());
       s.snapshots = sp;
     }
+  }
+
+  void fields(const Reader& out) {
+    Scene& s = s_;
     if (const toml::table* f_t = table_of(out, "fields")) {
       const Reader r = sub(*f_t, "output.fields", false);
-      if (!cell_t && !(s.periodic[0] && top.node("domain")))
-        top.fail(*out.node("fields"), "output.fields",
+      if (!cell_t_ && !(s.periodic[0] && top_.node("domain")))
+        top_.fail(*out.node("fields"), "output.fields",
                  "needs a [cell] or a [domain] periodic in x (fields are averaged over x)");
       FieldsSpec fs;
       fs.cell_dp = r.number("cell_dp", fs.cell_dp, kPositive);
@@ -592,8 +650,8 @@ Scene build(const toml::table& root, const std::string& file, const SceneLimits&
       }
       s.fields = fs;
       // The grid (engine/observers/fields.hpp) spans the domain in y and z.
-      if (!cell_t) {
-        const Reader dom = sub(*root["domain"].as_table(), "domain", false);
+      if (!cell_t_) {
+        const Reader dom = this->dom();
         for (int k : {1, 2})
           if (!(s.domain_max[k] > s.domain_min[k]) || !std::isfinite(s.domain_max[k] - s.domain_min[k]))
             dom.fail(*dom.node("max"), "max",
@@ -603,141 +661,181 @@ Scene build(const toml::table& root, const std::string& file, const SceneLimits&
       }
       const SceneFieldGrid grid = scene_field_grid(s);
       const double cells = grid.cells * static_cast<double>(fs.windows.size());
-      if (!(cells <= limits.max_grid_cells))
+      if (!(cells <= limits_.max_grid_cells))
         r.fail(r.node("cell_dp") ? *r.node("cell_dp") : r.table(), "cell_dp",
                fmt::format("expected at most {:g} grid cells over all windows, got {} window{} of "
                            "{:.3g} cells (of side cell_dp x d_p = {:.3g} m); use a larger cell_dp "
                            "or fewer windows",
-                           limits.max_grid_cells, fs.windows.size(),
+                           limits_.max_grid_cells, fs.windows.size(),
                            fs.windows.size() == 1 ? "" : "s", grid.cells, fs.cell_dp * grid.d_mean));
     }
+  }
+
+  void traces(const Reader& out) {
+    Scene& s = s_;
     for (const toml::table* t : tables_of(out, "trace")) {
       const Reader r = sub(*t, "output.trace", true);
       TraceSpec tr;
       tr.particle = r.require(r.maybe_integer("particle"), "particle");
-      if (!particle_at.contains(tr.particle))
+      if (!particle_at_.contains(tr.particle))
         r.fail(*r.node("particle"), "particle",
-               fmt::format("unknown particle id {} (ids: {})", tr.particle, join(particle_ids)));
+               fmt::format("unknown particle id {} (ids: {})", tr.particle, join(particle_ids_)));
       tr.every = r.maybe_integer("every", Range{1, kInf, true, true}).value_or(1);
       s.traces.push_back(tr);
     }
   }
 
   // Damping from restitution: the reference pair is two equal spheres of radius r_ref.
-  for (std::size_t i = 0; i < s.materials.size(); ++i) {
-    DampingSource& src = s.damping_sources[i];
-    if (!src.from_restitution) continue;
-    Material& m = s.materials[i];
-    const MaterialInput& in = inputs[i];
-    const Reader r = sub(*in.table, "material", true);
-    double r_ref = 0;
-    if (in.restitution_radius) {
-      r_ref = *in.restitution_radius;
-    } else {
-      double sum = 0;
-      int count = 0;
-      for (const auto& p : s.particles)
-        if (p.material == static_cast<int>(i)) sum += p.radius, ++count;
-      if (count == 0)
-        r.fail(*in.restitution, "restitution_radius",
-               fmt::format("material '{}' has no particles to take the reference radius of the "
-                           "restitution from; give restitution_radius",
-                           m.name));
-      r_ref = sum / count;
-    }
-    src.reference_radius = r_ref;
-    const double mass = 4.0 / 3.0 * std::numbers::pi * m.density * r_ref * r_ref * r_ref;
-    try {
-      m.damping_an = solve_damping_an(src.restitution, src.restitution_velocity, mass / 2.0,
-                                      r_ref / 2.0, m.effective_modulus());
-    } catch (const std::exception& e) {
-      r.fail(*in.restitution, "restitution",
-             fmt::format("cannot solve the damping for restitution {} at {} m/s: {}",
-                         src.restitution, src.restitution_velocity, e.what()));
+  void restitution_damping() {
+    Scene& s = s_;
+    for (std::size_t i = 0; i < s.materials.size(); ++i) {
+      DampingSource& src = s.damping_sources[i];
+      if (!src.from_restitution) continue;
+      Material& m = s.materials[i];
+      const MaterialInput& in = inputs_[i];
+      const Reader r = sub(*in.table, "material", true);
+      double r_ref = 0;
+      if (in.restitution_radius) {
+        r_ref = *in.restitution_radius;
+      } else {
+        double sum = 0;
+        int count = 0;
+        for (const auto& p : s.particles)
+          if (p.material == static_cast<int>(i)) sum += p.radius, ++count;
+        if (count == 0)
+          r.fail(*in.restitution, "restitution_radius",
+                 fmt::format("material '{}' has no particles to take the reference radius of the "
+                             "restitution from; give restitution_radius",
+                             m.name));
+        r_ref = sum / count;
+      }
+      src.reference_radius = r_ref;
+      const double mass = 4.0 / 3.0 * std::numbers::pi * m.density * r_ref * r_ref * r_ref;
+      try {
+        m.damping_an = solve_damping_an(src.restitution, src.restitution_velocity, mass / 2.0,
+                                        r_ref / 2.0, m.effective_modulus());
+      } catch (const std::exception& e) {
+        r.fail(*in.restitution, "restitution",
+               fmt::format("cannot solve the damping for restitution {} at {} m/s: {}",
+                           src.restitution, src.restitution_velocity, e.what()));
+      }
     }
   }
 
   // A grain must not meet its own periodic image (engine/system.cpp checks the same).
-  if (s.periodic[0] || s.periodic[1] || s.periodic[2]) {
-    const double range = interaction_range(s);
-    for (int k = 0; k < 3; ++k) {
-      const double len = s.domain_max[k] - s.domain_min[k];
-      if (!s.periodic[static_cast<std::size_t>(k)] || len > 2.0 * range) continue;
-      const std::string what = fmt::format(
-          "expected a periodic length along {} of more than twice the interaction range, 2 (2 "
-          "R_max + s_c + skin) = {:.6g} m, got {:.6g} m",
-          "xyz"[k], 2.0 * range, len);
-      if (cell_t) {
-        const Reader r = sub(*cell_t, "cell", false);
-        const toml::node* n = r.node("size_dp");
-        r.fail(n ? *n->as_array()->get(static_cast<std::size_t>(k)) : r.table(),
-               fmt::format("size_dp[{}]", k), what);
+  void periodic_images() {
+    const Scene& s = s_;
+    if (s.periodic[0] || s.periodic[1] || s.periodic[2]) {
+      const double range = interaction_range(s);
+      for (int k = 0; k < 3; ++k) {
+        const double len = s.domain_max[k] - s.domain_min[k];
+        if (!s.periodic[static_cast<std::size_t>(k)] || len > 2.0 * range) continue;
+        const std::string what = fmt::format(
+            "expected a periodic length along {} of more than twice the interaction range, 2 (2 "
+            "R_max + s_c + skin) = {:.6g} m, got {:.6g} m",
+            "xyz"[k], 2.0 * range, len);
+        if (cell_t_) {
+          const Reader r = sub(*cell_t_, "cell", false);
+          const toml::node* n = r.node("size_dp");
+          r.fail(n ? *n->as_array()->get(static_cast<std::size_t>(k)) : r.table(),
+                 fmt::format("size_dp[{}]", k), what);
+        }
+        const Reader dom = this->dom();
+        dom.fail(*dom.node("max"), "max", what);
       }
-      const Reader dom = sub(*root["domain"].as_table(), "domain", false);
-      dom.fail(*dom.node("max"), "max", what);
     }
   }
 
-  if (s.stop_when_stationary && (!s.cell || !s.series))
-    sim.fail(*sim.node("stop_when_stationary"), "stop_when_stationary",
-             "needs a [cell] and [output.series] (it watches A/A0 and the band's volume fraction)");
-  if (s.stop_when_stationary) {
-    // Its band fraction is measured on a (y, z) grid of one mean diameter
-    // (engine/observers/stationarity.cpp).
-    const double cells = std::max(1.0, std::floor(s.cell->size_dp[1])) *
-                         std::max(1.0, std::floor(s.cell->size_dp[2]));
-    if (!(cells <= limits.max_grid_cells))
+  void stationarity() {
+    const Scene& s = s_;
+    const Reader sim = this->sim();
+    if (s.stop_when_stationary && (!s.cell || !s.series))
       sim.fail(*sim.node("stop_when_stationary"), "stop_when_stationary",
-               fmt::format("watches a (y, z) grid of one mean diameter: expected at most {:g} "
-                           "cells, got {:.3g} (cell.size_dp[1] x size_dp[2])",
-                           limits.max_grid_cells, cells));
-  }
-  // dt_node: where dt was given, or null for the bound's default; the keys name the phase's dt
-  // and duration in r.
-  auto check = [&](const Reader& r, const toml::node* dt_node, std::string_view dt_key,
-                   std::string_view duration_key, double duration, double dt,
-                   const TimestepBound& bound) {
-    const toml::node& n = dt_node ? *dt_node : r.table();
-    // Values far outside any physical range (a speed of 1e300 m/s, a modulus of 1e300 Pa) leave
-    // no time step that resolves a collision.
-    if (!(bound.bound > 0) || !std::isfinite(bound.bound))
-      r.fail(n, dt_key,
-             fmt::format("no stable time step: the stability bound is {:.3g} s (t_c,min/{:g} at "
-                         "{:.3g} m/s); a size, density, modulus or speed is out of range",
-                         bound.bound, kStepsPerCollision, bound.speed));
-    if (!(duration / dt < kMaxSteps))
-      r.fail(dt_node || !r.node(duration_key) ? n : *r.node(duration_key),
-             dt_node ? dt_key : duration_key,
-             fmt::format("expected at most {:g} steps, got {} s / {:.6g} s = {:.3g} steps", kMaxSteps,
-                         duration, dt, duration / dt));
-    if (dt > bound.bound)
-      r.fail(n, dt_key,
-             fmt::format("{} s is above the stability bound {:.3g} s (t_c,min/{:g} at {:.3g} m/s); "
-                         "use dt <= {:.3g}",
-                         dt, bound.bound, kStepsPerCollision, bound.speed, floor_3(bound.bound)));
-  };
-  if (s.cell) {
-    // Deposition: impacts at the free-fall speed from the insertion height; shear: the bed has
-    // settled and collisions happen at the wall speed.
-    const TimestepBound pour = stability_bound(s);
-    const TimestepBound shear = stability_bound(s, s.cell->v_shear);
-    s.dt = dt_given.value_or(shear.bound);
-    check(sim, sim.node("dt"), "dt", "duration", s.duration, s.dt, shear);
-    s.cell->deposition_dt = deposition_dt.value_or(pour.bound);
-    const toml::table* dep_t = (*cell_t)["deposition"].as_table();
-    if (dep_t) {
-      const Reader d = sub(*dep_t, "cell.deposition", false);
-      check(d, deposition_dt_node, "dt", "max_duration", s.cell->deposition_max_duration,
-            s.cell->deposition_dt, pour);
-    } else {
-      check(sub(*cell_t, "cell", false), nullptr, "deposition.dt", "deposition.max_duration",
-            s.cell->deposition_max_duration,
-            s.cell->deposition_dt, pour);
+               "needs a [cell] and [output.series] (it watches A/A0 and the band's volume fraction)");
+    if (s.stop_when_stationary) {
+      // Its band fraction is measured on a (y, z) grid of one mean diameter
+      // (engine/observers/stationarity.cpp).
+      const double cells = std::max(1.0, std::floor(s.cell->size_dp[1])) *
+                           std::max(1.0, std::floor(s.cell->size_dp[2]));
+      if (!(cells <= limits_.max_grid_cells))
+        sim.fail(*sim.node("stop_when_stationary"), "stop_when_stationary",
+                 fmt::format("watches a (y, z) grid of one mean diameter: expected at most {:g} "
+                             "cells, got {:.3g} (cell.size_dp[1] x size_dp[2])",
+                             limits_.max_grid_cells, cells));
     }
-    return s;
   }
-  check(sim, sim.node("dt"), "dt", "duration", s.duration, s.dt, stability_bound(s));
-  return s;
+
+  // The time steps: a cell's default to the stability bounds of deposition and shear; every dt is
+  // checked against its bound and the step count.
+  void time_steps() {
+    Scene& s = s_;
+    const Reader sim = this->sim();
+    // dt_node: where dt was given, or null for the bound's default; the keys name the phase's dt
+    // and duration in r.
+    auto check = [&](const Reader& r, const toml::node* dt_node, std::string_view dt_key,
+                     std::string_view duration_key, double duration, double dt,
+                     const TimestepBound& bound) {
+      const toml::node& n = dt_node ? *dt_node : r.table();
+      // Values far outside any physical range (a speed of 1e300 m/s, a modulus of 1e300 Pa) leave
+      // no time step that resolves a collision.
+      if (!(bound.bound > 0) || !std::isfinite(bound.bound))
+        r.fail(n, dt_key,
+               fmt::format("no stable time step: the stability bound is {:.3g} s (t_c,min/{:g} at "
+                           "{:.3g} m/s); a size, density, modulus or speed is out of range",
+                           bound.bound, kStepsPerCollision, bound.speed));
+      if (!(duration / dt < kMaxSteps))
+        r.fail(dt_node || !r.node(duration_key) ? n : *r.node(duration_key),
+               dt_node ? dt_key : duration_key,
+               fmt::format("expected at most {:g} steps, got {} s / {:.6g} s = {:.3g} steps", kMaxSteps,
+                           duration, dt, duration / dt));
+      if (dt > bound.bound)
+        r.fail(n, dt_key,
+               fmt::format("{} s is above the stability bound {:.3g} s (t_c,min/{:g} at {:.3g} m/s); "
+                           "use dt <= {:.3g}",
+                           dt, bound.bound, kStepsPerCollision, bound.speed, floor_3(bound.bound)));
+    };
+    if (s.cell) {
+      // Deposition: impacts at the free-fall speed from the insertion height; shear: the bed has
+      // settled and collisions happen at the wall speed.
+      const TimestepBound pour = stability_bound(s);
+      const TimestepBound shear = stability_bound(s, s.cell->v_shear);
+      s.dt = dt_given_.value_or(shear.bound);
+      check(sim, sim.node("dt"), "dt", "duration", s.duration, s.dt, shear);
+      s.cell->deposition_dt = deposition_dt_.value_or(pour.bound);
+      const toml::table* dep_t = (*cell_t_)["deposition"].as_table();
+      if (dep_t) {
+        const Reader d = sub(*dep_t, "cell.deposition", false);
+        check(d, deposition_dt_node_, "dt", "max_duration", s.cell->deposition_max_duration,
+              s.cell->deposition_dt, pour);
+      } else {
+        check(sub(*cell_t_, "cell", false), nullptr, "deposition.dt", "deposition.max_duration",
+              s.cell->deposition_max_duration,
+              s.cell->deposition_dt, pour);
+      }
+      return;
+    }
+    check(sim, sim.node("dt"), "dt", "duration", s.duration, s.dt, stability_bound(s));
+  }
+
+  const toml::table& root_;
+  const std::string& file_;
+  const SceneLimits& limits_;
+  const Reader top_;
+  Scene s_;
+  const toml::table* sim_t_ = nullptr;
+  const toml::table* cell_t_ = nullptr;
+  std::optional<double> dt_given_;
+  std::map<std::string, std::pair<int, const toml::node*>> material_at_;  // name -> (index, name node)
+  std::vector<std::string> material_names_;
+  std::vector<MaterialInput> inputs_;
+  std::map<std::int64_t, const toml::node*> particle_at_;  // id -> id node
+  std::vector<std::string> particle_ids_;
+  std::optional<double> deposition_dt_;
+  const toml::node* deposition_dt_node_ = nullptr;
+};
+
+Scene build(const toml::table& root, const std::string& file, const SceneLimits& limits) {
+  return SceneReader(root, file, limits).build();
 }
 
 }  // namespace
