@@ -116,18 +116,13 @@ CollapseInputs collapse_inputs(const std::vector<CollapseSource>& sources) {
   for (const CollapseSource& s : sources) {
     if (s.t.empty()) continue;
     try {
-      CollapseRun c;
-      c.id = s.id;
-      c.bond = s.bond;
-      c.gamma = s.gamma;
-      c.rho_p = s.rho_p;
-      c.v_shear = s.v_shear;
-      c.a_over_a0 = stationary_value(std::vector<double>(s.t.begin(), s.t.end()),
-                                     std::vector<double>(s.a_over_a0.begin(), s.a_over_a0.end()),
-                                     0.75 * s.t.back());
-      c.phi = s.phi.size() == grid ? std::vector<double>(s.phi.begin(), s.phi.end())
-                                   : std::vector<double>(grid, nan);
-      out.runs.push_back(std::move(c));
+      const StationaryValue a =
+          stationary_value(std::vector<double>(s.t.begin(), s.t.end()),
+                           std::vector<double>(s.a_over_a0.begin(), s.a_over_a0.end()),
+                           0.75 * s.t.back());
+      out.runs.push_back({s.id, s.bond, s.gamma, s.rho_p, s.v_shear, a,
+                          s.phi.size() == grid ? std::vector<double>(s.phi.begin(), s.phi.end())
+                                               : std::vector<double>(grid, nan)});
     } catch (const std::invalid_argument& e) {
       out.left_out.push_back(fmt::format("run {}: {}", s.id, e.what()));
     }
