@@ -1,5 +1,5 @@
 // Scene files: TOML read with toml++, --set overrides applied to the parsed tree, then every
-// table checked against one schema and resolved into a Scene. The keys are documented in
+// table checked against one schema and resolved into a Scene by SceneReader, one reader per table. The keys are documented in
 // configs/README.md. Messages are one line, "file:line:column: key: what was expected"
 // (engine/toml_input.hpp, shared with the study reader); a value that came from --set is located
 // by its expression instead, since it has no line in the file.
