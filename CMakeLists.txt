@@ -60,6 +60,15 @@ elseif(WETDEM_GIT_DIRTY)
 endif()
 configure_file(engine/version.hpp.in ${CMAKE_BINARY_DIR}/generated/wetdem/version.hpp @ONLY)
 
+# General helpers that depend on nothing of ours (common/README.md).
+add_library(wetdem_common STATIC
+  common/utc.cpp
+  common/host.cpp
+  common/atomic_file.cpp
+)
+target_include_directories(wetdem_common PUBLIC ${CMAKE_SOURCE_DIR})
+target_link_libraries(wetdem_common PUBLIC fmt::fmt PRIVATE wetdem_warnings)
+
 add_library(wetdem_engine STATIC
   engine/material.cpp
   engine/restitution.cpp
@@ -101,13 +110,16 @@ add_library(wetdem_db STATIC
   db/catalogue.cpp
 )
 target_include_directories(wetdem_db PUBLIC ${CMAKE_SOURCE_DIR} ${HDF5_INCLUDE_DIRS})
-target_link_libraries(wetdem_db PUBLIC wetdem_engine SQLite::SQLite3 ${HDF5_CXX_LIBRARIES} ${HDF5_LIBRARIES}
+target_link_libraries(wetdem_db PUBLIC wetdem_common wetdem_engine SQLite::SQLite3 ${HDF5_CXX_LIBRARIES} ${HDF5_LIBRARIES}
   PRIVATE wetdem_warnings)
 
 add_library(wetdem_study STATIC
   study/study_file.cpp
   study/canonical.cpp
   study/results.cpp
+  study/study_dir.cpp
+  study/worker.cpp
+  study/worker_status.cpp
   study/scheduler.cpp
   study/progress.cpp
   study/slurm.cpp
@@ -117,7 +129,7 @@ add_library(wetdem_study STATIC
   study/check.cpp
 )
 target_include_directories(wetdem_study PUBLIC ${CMAKE_SOURCE_DIR})
-target_link_libraries(wetdem_study PUBLIC wetdem_engine wetdem_db fmt::fmt tomlplusplus::tomlplusplus
+target_link_libraries(wetdem_study PUBLIC wetdem_common wetdem_engine wetdem_db fmt::fmt tomlplusplus::tomlplusplus
   GSL::gsl PRIVATE wetdem_warnings)
 
 add_library(wetdem_reports STATIC

@@ -1,40 +1,92 @@
 // `wetdem bench accuracy FILE`: run time against error (study/accuracy.hpp). The reference and
-// each variant run as `wetdem run` workers (checkpointed, resumed after an interruption, each run
-// once: a finished run's run.h5 is kept), `jobs` at a time; then the table (stdout and
+// each variant run as `wetdem run` workers through the worker pool (study/worker.hpp:
+// checkpointed, resumed after an interruption, each run once: a finished run's run.h5 is kept),
+// `jobs` at a time; then the table (stdout and
 // OUT/accuracy.csv) and the plots (OUT/accuracy.svg: the combined error in units of the
 // tolerances; OUT/accuracy_A.svg: the error of the stationary A/A0), both against the shear's
 // wall time, one curve per knob.
 #include <fmt/format.h>
-#include <poll.h>
-#include <sys/wait.h>
 #include <unistd.h>
 
 #include <CLI/CLI.hpp>
 #include <algorithm>
 #include <cmath>
-#include <csignal>
 #include <cstdio>
 #include <filesystem>
 #include <fstream>
+#include <map>
+#include <optional>
 #include <thread>
 
 #include "cli/commands.hpp"
+#include "common/atomic_file.hpp"
 #include "reports/plot.hpp"
 #include "study/accuracy.hpp"
 #include "study/canonical.hpp"
-#include "study/scheduler.hpp"
+#include "study/study_dir.hpp"
+#include "study/worker.hpp"
 
 namespace fs = std::filesystem;
 
 namespace wetdem::cli {
 namespace {
 
-volatile std::sig_atomic_t g_stop = 0;
-void on_signal(int) { g_stop = 1; }
+// The variants' runs, `jobs` at a time, through the worker pool (study/worker.hpp).
+class VariantRuns : public PoolClient {
+ public:
+  VariantRuns(const AccuracySpec& spec, const std::vector<std::string>& ids, std::vector<std::size_t> pending,
+              std::string out)
+      : spec_(spec), ids_(ids), pending_(std::move(pending)), out_(std::move(out)) {}
+  int failed() const { return failed_; }
+  bool stopped() const { return stopping_; }
 
-struct Running {
-  std::size_t variant;
-  int pid, fd, lock;
+  std::optional<PoolStart> next() override {
+    while (next_ < pending_.size()) {
+      const std::size_t v = pending_[next_++];
+      const int lock = try_lock_run(out_, ids_[v]);
+      if (lock < 0) {
+        std::fprintf(stderr, "wetdem: %s (%s %s) is being run by another process; skipped\n", ids_[v].c_str(),
+                     spec_.variants[v].knob.c_str(), spec_.variants[v].label.c_str());
+        continue;
+      }
+      variant_[ids_[v]] = v;
+      return PoolStart{ids_[v], lock,
+                       fmt::format("--- wetdem bench accuracy: {} = {} ---\n", spec_.variants[v].knob,
+                                   spec_.variants[v].label)};
+    }
+    return std::nullopt;
+  }
+
+  bool started(PoolRun& r) override {
+    const auto& var = spec_.variants[variant_.at(r.id)];
+    std::fprintf(stderr, "wetdem: started %s = %s (%s)\n", var.knob.c_str(), var.label.c_str(), r.id.c_str());
+    return true;
+  }
+
+  void finished(PoolRun& r, const WorkerExit& x) override {
+    const auto& var = spec_.variants[variant_.at(r.id)];
+    const bool ok = x.exit == kExitOk;
+    if (!ok && !stopping_) {
+      ++failed_;
+      std::fprintf(stderr, "wetdem: %s = %s failed: %s\n", var.knob.c_str(), var.label.c_str(),
+                   last_log_line(StudyDir(out_).run(r.id).log().string()).c_str());
+    } else if (ok) {
+      std::fprintf(stderr, "wetdem: finished %s = %s\n", var.knob.c_str(), var.label.c_str());
+    }
+  }
+
+  // The runs checkpoint and exit 130; an unfinished one is not a failure.
+  void stopping(int, const std::vector<PoolRun>&) override { stopping_ = true; }
+
+ private:
+  const AccuracySpec& spec_;
+  const std::vector<std::string>& ids_;
+  std::vector<std::size_t> pending_;
+  std::string out_;
+  std::size_t next_ = 0;
+  std::map<std::string, std::size_t> variant_;
+  int failed_ = 0;
+  bool stopping_ = false;
 };
 
 std::string csv_quote(const std::string& s) {
@@ -150,13 +202,14 @@ int accuracy_command(const AccuracyOptions& o) {
     return kExitBadInput;
   }
   const std::string out = o.out.empty() ? "accuracy-" + fs::path(o.file).stem().string() : o.out;
+  const StudyDir sd(out);  // its runs/ part
   try {
     std::string listing = "knob,value,run_id,overrides\n";
     for (std::size_t v = 0; v < spec.variants.size(); ++v) {
-      const fs::path rd = fs::path(out) / "runs" / ids[v];
-      fs::create_directories(rd);
-      if (!fs::exists(rd / "scene.toml"))
-        write_file_atomic((rd / "scene.toml").string(), load_scene(spec.scene, spec.variants[v].sets).text);
+      const RunDir rd = sd.run(ids[v]);
+      fs::create_directories(rd.path);
+      if (!fs::exists(rd.scene()))
+        write_file_atomic(rd.scene().string(), load_scene(spec.scene, spec.variants[v].sets).text);
       std::string sets;
       for (const auto& s : spec.variants[v].sets) sets += (sets.empty() ? "" : " ") + s;
       listing += fmt::format("{},{},{},{}\n", csv_quote(spec.variants[v].knob), csv_quote(spec.variants[v].label),
@@ -164,7 +217,7 @@ int accuracy_command(const AccuracyOptions& o) {
     }
     write_file_atomic((fs::path(out) / "variants.csv").string(), listing);
 
-    auto done = [&](std::size_t v) { return fs::exists(fs::path(out) / "runs" / ids[v] / "run.h5"); };
+    auto done = [&](std::size_t v) { return fs::exists(sd.run(ids[v]).run_file()); };
     int failed = 0;
     if (!o.table_only) {
       const int cores = static_cast<int>(std::max(1u, std::thread::hardware_concurrency()));
@@ -174,71 +227,20 @@ int accuracy_command(const AccuracyOptions& o) {
         if (!done(v)) pending.push_back(v);
       std::fprintf(stderr, "wetdem: %zu runs, %zu to do, %d at a time, in %s\n", spec.variants.size(),
                    pending.size(), jobs, out.c_str());
-      struct sigaction sa{}, old_int{}, old_term{};
-      sa.sa_handler = on_signal;
-      sigaction(SIGINT, &sa, &old_int);
-      sigaction(SIGTERM, &sa, &old_term);
       const char* exe = "/proc/self/exe";
       char path[4096];
       const ssize_t len = readlink(exe, path, sizeof path - 1);
-      const std::string self = len > 0 ? std::string(path, static_cast<std::size_t>(len)) : std::string("wetdem");
-      std::vector<Running> running;
-      std::size_t next = 0;
-      bool stopping = false;
-      while ((!stopping && next < pending.size()) || !running.empty()) {
-        while (!stopping && !g_stop && next < pending.size() && static_cast<int>(running.size()) < jobs) {
-          const std::size_t v = pending[next++];
-          const int lock = try_lock_run(out, ids[v]);
-          if (lock < 0) {
-            std::fprintf(stderr, "wetdem: %s (%s %s) is being run by another process; skipped\n", ids[v].c_str(),
-                         spec.variants[v].knob.c_str(), spec.variants[v].label.c_str());
-            continue;
-          }
-          const SpawnedRun w = spawn_run_worker(
-              self, out, ids[v], spec.threads, o.checkpoint_every,
-              fmt::format("--- wetdem bench accuracy: {} = {} ---\n", spec.variants[v].knob, spec.variants[v].label));
-          std::fprintf(stderr, "wetdem: started %s = %s (%s)\n", spec.variants[v].knob.c_str(),
-                       spec.variants[v].label.c_str(), ids[v].c_str());
-          running.push_back({v, w.pid, w.out_fd, lock});
-        }
-        if (g_stop && !stopping) {
-          stopping = true;
-          for (const auto& r : running) kill(r.pid, SIGTERM);  // they checkpoint and exit 130
-        }
-        std::vector<pollfd> fds;
-        for (const auto& r : running)
-          if (r.fd >= 0) fds.push_back({r.fd, POLLIN, 0});
-        if (!fds.empty()) poll(fds.data(), fds.size(), 1000);
-        else usleep(200000);
-        // The status lines are drained (a full pipe would stall the worker); EOF closes the pipe.
-        char buf[4096];
-        for (const pollfd& p : fds)
-          if (p.revents != 0 && read(p.fd, buf, sizeof buf) <= 0)
-            for (auto& r : running)
-              if (r.fd == p.fd) close(r.fd), r.fd = -1;
-        for (auto it = running.begin(); it != running.end();) {
-          int status = 0;
-          if (waitpid(it->pid, &status, WNOHANG) != it->pid) {
-            ++it;
-            continue;
-          }
-          if (it->fd >= 0) close(it->fd);
-          close(it->lock);
-          const auto& var = spec.variants[it->variant];
-          const bool ok = WIFEXITED(status) && WEXITSTATUS(status) == 0;
-          if (!ok && !stopping) {
-            ++failed;
-            std::fprintf(stderr, "wetdem: %s = %s failed: %s\n", var.knob.c_str(), var.label.c_str(),
-                         last_log_line((fs::path(out) / "runs" / ids[it->variant] / "log.txt").string()).c_str());
-          } else if (ok) {
-            std::fprintf(stderr, "wetdem: finished %s = %s\n", var.knob.c_str(), var.label.c_str());
-          }
-          it = running.erase(it);
-        }
-      }
-      sigaction(SIGINT, &old_int, nullptr);
-      sigaction(SIGTERM, &old_term, nullptr);
-      if (stopping) {
+      PoolOptions pool;
+      pool.exe = len > 0 ? std::string(path, static_cast<std::size_t>(len)) : std::string("wetdem");
+      pool.dir = out;
+      pool.jobs = jobs;
+      pool.threads = spec.threads;
+      pool.checkpoint_every = o.checkpoint_every;
+      pool.poll_ms = 1000;
+      VariantRuns runs(spec, ids, pending, out);
+      run_pool(pool, runs);
+      failed = runs.failed();
+      if (runs.stopped()) {
         std::fprintf(stderr, "wetdem: interrupted; the runs are checkpointed: run the same command to go on\n");
         return kExitInterrupted;
       }
@@ -252,7 +254,7 @@ int accuracy_command(const AccuracyOptions& o) {
     for (std::size_t v = 0; v < spec.variants.size(); ++v)
       if (done(v)) {
         have.push_back(spec.variants[v]);
-        metrics.push_back(read_accuracy_metrics((fs::path(out) / "runs" / ids[v] / "run.h5").string()));
+        metrics.push_back(read_accuracy_metrics(sd.run(ids[v]).run_file().string()));
       }
     const std::vector<AccuracyRow> rows = accuracy_table(spec, have, metrics);
     print_table(rows);

@@ -1,10 +1,13 @@
 #pragma once
 // The subcommands of the `wetdem` binary: each registers its options on the CLI11 app and runs
-// after parsing. Exit codes: 0 success, 1 runtime error, 2 bad input (command line or scene),
-// 130 interrupted.
+// after parsing. Exit codes (common/exit_codes.hpp): kExitOk 0 success, kExitError 1 runtime
+// error, kExitBadInput 2 bad input (command line or scene), kExitStorage 75 storage fault,
+// kExitInterrupted 130 interrupted.
 #include <optional>
 #include <string>
 #include <vector>
+
+#include "common/exit_codes.hpp"
 
 namespace CLI {
 class App;
@@ -12,13 +15,11 @@ class App;
 
 namespace wetdem::cli {
 
-inline constexpr int kExitOk = 0;
-inline constexpr int kExitError = 1;
-inline constexpr int kExitBadInput = 2;
-inline constexpr int kExitInterrupted = 130;
-// A write failed for want of space or by an I/O error (db/run_file.hpp StorageError): nothing was
-// replaced, the last good checkpoint is kept, and the same command resumes once it is fixed.
-inline constexpr int kExitStorage = 75;  // EX_TEMPFAIL of sysexits.h
+using wetdem::kExitBadInput;
+using wetdem::kExitError;
+using wetdem::kExitInterrupted;
+using wetdem::kExitOk;
+using wetdem::kExitStorage;
 
 struct RunOptions {
   std::string scene;

@@ -10,6 +10,7 @@
 #include <string>
 
 #include "cli/commands.hpp"
+#include "common/atomic_file.hpp"
 #include "reports/snapshot_figure.hpp"
 
 namespace fs = std::filesystem;
@@ -34,14 +35,7 @@ int snapshot_command(const SnapshotOptions& o) {
     const double t_best = frame.time;
     const std::size_t n = frame.radius.size();
 
-    // Written whole under a temporary name, then renamed.
-    const std::string tmp = o.out + ".tmp";
-    {
-      std::ofstream out(tmp, std::ios::binary);
-      out << svg;
-      if (!out) throw std::runtime_error(fmt::format("{}: cannot write", tmp));
-    }
-    fs::rename(tmp, o.out);
+    write_file_atomic(o.out, svg);
     std::fprintf(stderr, "wetdem: snapshot %d (t = %.4g s, %zu particles) drawn to %s\n", best,
                  t_best, n, o.out.c_str());
     return kExitOk;

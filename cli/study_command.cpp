@@ -22,6 +22,7 @@
 #include "study/regime.hpp"
 #include "study/scheduler.hpp"
 #include "study/slurm.hpp"
+#include "study/study_dir.hpp"
 #include "study/study_file.hpp"
 
 namespace fs = std::filesystem;
@@ -29,7 +30,7 @@ namespace fs = std::filesystem;
 namespace wetdem::cli {
 namespace {
 
-std::string catalogue_path(const std::string& dir) { return (fs::path(dir) / "catalogue.sqlite").string(); }
+std::string catalogue_path(const std::string& dir) { return StudyDir(dir).catalogue().string(); }
 
 // Misuse of the command line: the message, then the subcommand's usage; exit code 2.
 int misuse(const StudyOptions& o, const std::string& what) {
@@ -270,8 +271,7 @@ int worker(const StudyOptions& o) {
   w.index = o.index;
   w.threads = o.threads;
   w.checkpoint_every = o.checkpoint_every;
-  const int rc = run_worker(w);
-  return rc == 130 ? kExitInterrupted : rc == 0 ? kExitOk : kExitError;
+  return run_worker(w);
 }
 
 int results(const StudyOptions& o) {

@@ -11,6 +11,8 @@
 #include <stdexcept>
 #include <utility>
 
+#include "common/utc.hpp"
+
 namespace wetdem {
 namespace {
 
@@ -62,15 +64,6 @@ const char* const kMigrations[] = {
     "ALTER TABLE runs ADD COLUMN throughput REAL;",
 };
 static_assert(std::size(kMigrations) == kSchemaVersion - 1);
-
-std::string now_utc() {
-  const std::time_t t = std::chrono::system_clock::to_time_t(std::chrono::system_clock::now());
-  std::tm tm{};
-  gmtime_r(&t, &tm);
-  char buf[32];
-  std::strftime(buf, sizeof buf, "%Y-%m-%dT%H:%M:%SZ", &tm);
-  return buf;
-}
 
 // One prepared statement, bound by position from 1, finalized on scope exit.
 class Stmt {
@@ -263,7 +256,7 @@ Catalogue Catalogue::open(const std::string& path) {
 void Catalogue::upsert_study(const std::string& name, const std::string& file,
                              const std::string& text, const std::string& convention,
                              const std::vector<std::string>& scene_keys) {
-  const std::string now = now_utc();
+  const std::string now = utc_now();
   std::string keys;
   for (const auto& k : scene_keys) keys += k + "\n";
   impl_->transaction([&] {
@@ -290,7 +283,7 @@ bool Catalogue::add_run(const std::string& study, std::int64_t point, const Cata
         "VALUES(?1, ?2, ?3, ?4, ?5, ?6, ?7, ?8, ?9, ?10, ?11, ?12, ?13)");
     ins.bind(1, r.id).bind(2, r.scene_text).bind(3, r.canonical).bind(4, r.bond).bind(5, r.gamma);
     ins.bind(6, r.rho_p).bind(7, r.v_shear).bind(8, r.damping_an).bind(9, r.seed).bind(10, r.replica);
-    ins.bind(11, r.particles).bind(12, r.estimated_particle_steps).bind(13, now_utc());
+    ins.bind(11, r.particles).bind(12, r.estimated_particle_steps).bind(13, utc_now());
     ins.step();
     added = sqlite3_changes(impl_->db) > 0;
     impl_->stmt(
@@ -369,7 +362,7 @@ std::int64_t Catalogue::begin_attempt(const std::string& id, const std::string& 
                                       std::int64_t pid, int threads, double resumed_from,
                                       const std::string& version, const std::string& commit) {
   std::int64_t attempt = 0;
-  const std::string now = now_utc();
+  const std::string now = utc_now();
   impl_->transaction([&] {
     Stmt q = impl_->stmt("SELECT attempts FROM runs WHERE id = ?1");
     q.bind(1, id);
@@ -413,7 +406,7 @@ void Catalogue::update_progress(const std::string& id, const std::string& phase,
         .bind(2, phase)
         .bind(3, sim_time)
         .bind(4, fraction)
-        .bind(5, now_utc())
+        .bind(5, utc_now())
         .bind(6, throughput)
         .step();
   });
@@ -425,7 +418,7 @@ void Catalogue::note_checkpoint(const std::string& id, const std::string& phase,
         .bind(1, id)
         .bind(2, phase)
         .bind(3, sim_time)
-        .bind(4, now_utc())
+        .bind(4, utc_now())
         .step();
   });
 }
@@ -434,7 +427,7 @@ void Catalogue::end_attempt(const std::string& id, std::int64_t attempt, const s
                             const std::string& message, double wall_seconds) {
   if (outcome != "done" && outcome != "failed" && outcome != "interrupted")
     throw std::invalid_argument("Catalogue::end_attempt: outcome " + outcome);
-  const std::string now = now_utc();
+  const std::string now = utc_now();
   impl_->transaction([&] {
     impl_->stmt("UPDATE attempts SET ended = ?3, outcome = ?4, message = ?5 WHERE run_id = ?1 AND attempt = ?2")
         .bind(1, id)
@@ -458,7 +451,7 @@ void Catalogue::end_attempt(const std::string& id, std::int64_t attempt, const s
 }
 
 void Catalogue::mark_stale(const std::string& id, const std::string& message) {
-  const std::string now = now_utc();
+  const std::string now = utc_now();
   impl_->transaction([&] {
     impl_->stmt(
              "UPDATE attempts SET ended = ?2, outcome = 'interrupted', message = ?3 "
@@ -490,7 +483,7 @@ void Catalogue::note_attempt(const std::string& id, std::int64_t attempt, double
 
 void Catalogue::adopt_run_file(const std::string& id, const std::map<std::string, double>& results,
                                const std::string& message) {
-  const std::string now = now_utc();
+  const std::string now = utc_now();
   impl_->transaction([&] {
     impl_->replace_results(id, results);
     impl_->stmt(
@@ -512,7 +505,7 @@ void Catalogue::adopt_run_file(const std::string& id, const std::map<std::string
 }
 
 void Catalogue::reset_run(const std::string& id, const std::string& message) {
-  const std::string now = now_utc();
+  const std::string now = utc_now();
   impl_->transaction([&] {
     impl_->stmt("DELETE FROM results WHERE run_id = ?1").bind(1, id).step();
     impl_->stmt(
@@ -595,7 +588,7 @@ void Catalogue::set_slurm_job(const std::string& id, const std::string& job) {
     impl_->stmt("UPDATE runs SET slurm_job = ?2, updated = ?3 WHERE id = ?1")
         .bind(1, id)
         .bind(2, job)
-        .bind(3, now_utc())
+        .bind(3, utc_now())
         .step();
   });
 }
@@ -607,7 +600,7 @@ void Catalogue::record_worker_attempt(const std::string& id, const CatalogueAtte
   if (outcome != "running" && outcome != "done" && outcome != "failed" && outcome != "interrupted")
     throw std::invalid_argument("Catalogue::record_worker_attempt: outcome " + outcome);
   const bool ended = outcome != "running";
-  const std::string now = now_utc();
+  const std::string now = utc_now();
   impl_->transaction([&] {
     std::int64_t attempt = 0;
     bool was_ended = false;

@@ -11,9 +11,10 @@
 
 #include "db/checkpoint.hpp"
 #include "db/run_file.hpp"
+#include "common/atomic_file.hpp"
 #include "study/results.hpp"
-#include "study/scheduler.hpp"
-#include "study/slurm.hpp"
+#include "study/study_dir.hpp"
+#include "study/worker_status.hpp"
 
 namespace fs = std::filesystem;
 
@@ -71,7 +72,8 @@ std::string storage_note(const std::vector<CatalogueAttempt>& attempts, const st
 }
 
 CheckReport check_study(const std::string& dir, bool repair) {
-  const fs::path cat_path = fs::path(dir) / "catalogue.sqlite";
+  const StudyDir sd(dir);
+  const fs::path cat_path = sd.catalogue();
   if (!fs::exists(cat_path))
     throw std::runtime_error(fmt::format("{}: no study catalogue (catalogue.sqlite) here", dir));
   CheckReport rep;
@@ -100,17 +102,18 @@ CheckReport check_study(const std::string& dir, bool repair) {
   int free_locks = 0;
   for (const CatalogueRun& r : runs) {
     known.insert(r.id);
-    const fs::path rd = fs::path(dir) / "runs" / r.id;
+    const RunDir files = sd.run(r.id);
+    const fs::path& rd = files.path;
     const std::string run = "run " + r.id;
     if (!fs::is_directory(rd)) {
       add("drift", fmt::format("{}: {} is missing ({} in the catalogue)", run, rd.string(), r.status));
       continue;
     }
     const bool locked = run_is_locked(dir, r.id);
-    if (fs::exists(rd / "lock") && !locked) ++free_locks;
+    if (fs::exists(files.lock()) && !locked) ++free_locks;
 
     // The scene the worker runs.
-    const fs::path scene = rd / "scene.toml";
+    const fs::path scene = files.scene();
     const bool scene_missing = !fs::exists(scene);
     if (scene_missing || read_file(scene) != r.scene_text) {
       add("drift", fmt::format("{}: {} {}", run, scene.string(),
@@ -129,7 +132,7 @@ CheckReport check_study(const std::string& dir, bool repair) {
     }
 
     // The run file.
-    const fs::path h5 = rd / "run.h5";
+    const fs::path h5 = files.run_file();
     const bool has_h5 = fs::exists(h5);
     if (r.status == "done") {
       const std::string problem = has_h5 ? run_file_problem(h5.string(), r)
@@ -156,7 +159,7 @@ CheckReport check_study(const std::string& dir, bool repair) {
       // A batch worker's finished run waits for `study collect`.
       bool collected_later = false;
       try {
-        const WorkerStatus ws = read_worker_status((rd / "worker.status").string());
+        const WorkerStatus ws = read_worker_status(files.worker_status().string());
         collected_later = !ws.attempts.empty() && ws.attempts.back().outcome == "done";
       } catch (const std::exception&) {
       }
@@ -180,7 +183,7 @@ CheckReport check_study(const std::string& dir, bool repair) {
     }
 
     // Checkpoints. A locked run's may be being rotated right now: left alone.
-    const std::string ckpt = (rd / "checkpoint.h5").string();
+    const std::string ckpt = files.checkpoint().string();
     for (const std::string& f : {ckpt, previous_checkpoint(ckpt)}) {
       if (locked || !fs::exists(f)) continue;
       if (r.status == "done") {
@@ -221,7 +224,7 @@ CheckReport check_study(const std::string& dir, bool repair) {
                                   run, e.path().string()));
       }
   }
-  const fs::path runs_dir = fs::path(dir) / "runs";
+  const fs::path runs_dir = sd.runs();
   if (fs::is_directory(runs_dir))
     for (const auto& e : fs::directory_iterator(runs_dir))
       if (!known.count(e.path().filename().string()))

@@ -1,5 +1,5 @@
 #pragma once
-// Storage faults of a study directory (study/scheduler.hpp): whether a run's files are what the
+// Storage faults of a study directory (study/study_dir.hpp): whether a run's files are what the
 // catalogue says, and `wetdem study check DIR`, which compares the two for every run.
 //
 // Findings, one line each:

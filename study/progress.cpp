@@ -10,6 +10,8 @@
 #include <limits>
 #include <stdexcept>
 
+#include "common/utc.hpp"
+
 namespace wetdem {
 namespace {
 
@@ -174,12 +176,7 @@ double elapsed_wall_seconds(const CatalogueRun& r, const std::vector<CatalogueAt
 
 std::string utc_minutes(double seconds) {
   if (!std::isfinite(seconds) || seconds > 1e17) return "never";
-  const std::time_t t = static_cast<std::time_t>(std::llround(seconds));
-  std::tm tm{};
-  gmtime_r(&t, &tm);
-  char buf[32];
-  std::strftime(buf, sizeof buf, "%Y-%m-%dT%H:%MZ", &tm);
-  return buf;
+  return format_utc(static_cast<std::time_t>(std::llround(seconds)), "%Y-%m-%dT%H:%MZ");
 }
 
 std::string duration_text(double s) {

@@ -1,7 +1,7 @@
 #pragma once
 // Running a study on a Slurm cluster: its runs handed to Slurm as one job array per submission.
 //
-//   wetdem study submit FILE --backend slurm   registers the study (study/scheduler.hpp), writes
+//   wetdem study submit FILE --backend slurm   registers the study (study/study_dir.hpp), writes
 //                                              a batch script and a task list, submits them with
 //                                              `sbatch --parsable` and records the array task of
 //                                              each run in the catalogue (runs.slurm_job)
@@ -9,17 +9,18 @@
 //   wetdem study collect DIR                   folds what the workers wrote into the catalogue
 //                                              (`study status` and `study submit` do it first)
 //
-// Files, besides those of study/scheduler.hpp:
+// Files, besides those of study/study_dir.hpp:
 //   DIR/slurm/<submission>.sbatch  the batch script (static: the array index picks the line of
 //                                  the task list), kept for the record and for resubmitting by hand
 //   DIR/slurm/<submission>.tasks   the task list: "INDEX ID [ID ...]" per array task
 //   DIR/slurm/submissions.txt      one line per submission: job id, submission, runs, tasks, time
 //   DIR/slurm/JOBID_INDEX.out      Slurm's output of each array task (the worker's messages)
-//   DIR/runs/<id>/worker.status    what the workers did with the run (WorkerStatus, below)
+//   DIR/runs/<id>/worker.status    what the workers did with the run (study/worker_status.hpp)
 //
 // Workers never open the catalogue, so SQLite on a shared filesystem never sees writers on
 // several hosts: a worker writes only its runs' files, each under a temporary name renamed into
-// place. It claims a run by the same flock as the local scheduler (DIR/runs/<id>/lock), so a run
+// place. It runs its runs through the worker pool (study/worker.hpp), one at a time, and claims
+// a run by the same flock as the local scheduler (DIR/runs/<id>/lock), so a run
 // is never run by two workers, or by a worker and a local manager, at once; a run whose run.h5
 // exists is finished and never run again. SIGTERM (scancel, Slurm's time limit and the script's
 // --signal=B:TERM@S warning) makes the worker pass it on to its `wetdem run`, which writes a
@@ -35,36 +36,11 @@
 #include <string>
 #include <vector>
 
+#include "study/worker_status.hpp"
+
 namespace wetdem {
 
 class Catalogue;
-
-// runs/<id>/worker.status: one line per record, "KIND key=value ... [message=free text]".
-//   checkpoint phase=P t=T                 the run's last checkpoint a worker saw written
-//   progress phase=P t=T fraction=F        the last status line of the running attempt
-//   attempt n=N outcome=O job=J host=H pid=P threads=M started=S ended=E wall=W resumed_from=R
-//           exit=X version=V commit=C message=...
-// outcome: running, done, failed or interrupted; job: "JOBID_INDEX" ("-" outside Slurm);
-// exit: the `wetdem run` exit status (-1 while running, 128 + signal when killed by a signal).
-struct WorkerAttempt {
-  std::int64_t n = 0;
-  std::string outcome = "running", job = "-", host, started, ended, version, commit, message;
-  std::int64_t pid = 0, threads = 1, exit = -1;
-  double wall = 0, resumed_from = -1;
-};
-
-struct WorkerStatus {
-  std::string checkpoint_phase;
-  double checkpoint_time = -1;
-  std::string phase;
-  double t = 0, fraction = 0;
-  std::vector<WorkerAttempt> attempts;
-};
-
-// An absent file reads as an empty status; a malformed line throws std::runtime_error naming it.
-WorkerStatus read_worker_status(const std::string& path);
-// Written under path + ".tmp" and renamed into place.
-void write_worker_status(const std::string& path, const WorkerStatus& status);
 
 // One array task per element: the ids of its runs.
 using TaskList = std::vector<std::vector<std::string>>;
@@ -104,7 +80,7 @@ struct SubmitOptions {
   std::string sbatch = "sbatch";
 };
 // Submits the study's runs that are not done (nor failed, unless retry_failed), nor queued or
-// running already. Returns 0, or 1 when sbatch fails (its message is printed).
+// running already. Returns kExitOk, or kExitError when sbatch fails (its message is printed).
 int submit_slurm(const SubmitOptions& options);
 
 struct WorkerOptions {
@@ -114,8 +90,8 @@ struct WorkerOptions {
   double checkpoint_every = 300;
   std::string wetdem_exe;  // default: this binary
 };
-// Runs the runs of array task `index`. Returns 0 when each is done (or finished or held
-// elsewhere), 1 when some failed, 130 when stopped by a signal.
+// Runs the runs of array task `index`. Returns kExitOk when each is done (or finished or held
+// elsewhere), kExitError when some failed, kExitInterrupted when stopped by a signal.
 int run_worker(const WorkerOptions& options);
 
 // What squeue says of the runs' array tasks: "JOBID_INDEX" -> state (PENDING, RUNNING, ...).
@@ -128,15 +104,11 @@ struct QueueView {
 };
 QueueView query_squeue(const std::vector<std::string>& jobs);
 
-struct CollectSummary {
-  int runs = 0;                               // runs with a worker.status
-  int folded = 0;                             // attempts recorded or updated
-  int done = 0, failed = 0, interrupted = 0;  // of those attempts, the ended ones
-};
 // Folds runs/<id>/worker.status of every run of the catalogue (squeue asked about the running
 // attempts' tasks when `queue` is null).
 CollectSummary collect_study(const std::string& dir, const QueueView* queue = nullptr);
-// The same for one run. `lock_held`: the caller holds the run's lock, so no worker runs it now.
+// The same for one run (fold_worker_status, a task running while squeue says RUNNING).
+// `lock_held`: the caller holds the run's lock, so no worker runs it now.
 CollectSummary collect_run(Catalogue& cat, const std::string& dir, const std::string& id,
                            const QueueView& queue, bool lock_held = false);
 
