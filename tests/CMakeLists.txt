@@ -22,6 +22,7 @@ add_executable(wetdem_unit_tests
   unit/test_study.cpp
   unit/test_progress.cpp
   unit/test_slurm.cpp
+  unit/test_worker.cpp
   unit/test_analysis.cpp
   unit/test_regime.cpp
   unit/test_accuracy.cpp
