@@ -19,10 +19,10 @@
 //
 // Workers never open the catalogue, so SQLite on a shared filesystem never sees writers on
 // several hosts: a worker writes only its runs' files, each under a temporary name renamed into
-// place. It runs its runs through the worker pool (study/worker.hpp), one at a time, and claims
-// a run by the same flock as the local scheduler (DIR/runs/<id>/lock), so a run
-// is never run by two workers, or by a worker and a local manager, at once; a run whose run.h5
-// exists is finished and never run again. SIGTERM (scancel, Slurm's time limit and the script's
+// place. It runs its runs one at a time through the worker pool (study/worker.hpp) and claims a
+// run by the same flock as the local scheduler (DIR/runs/<id>/lock), so a run is never run by two
+// workers, or by a worker and a local manager, at once; a run whose run.h5 exists is finished and
+// never run again. SIGTERM (scancel, Slurm's time limit and the script's
 // --signal=B:TERM@S warning) makes the worker pass it on to its `wetdem run`, which writes a
 // checkpoint and exits 130; the worker records the attempt as interrupted and starts no other run.
 // A worker killed outright (SIGKILL, node failure) leaves its attempt "running" with nobody
