@@ -271,9 +271,11 @@ int run_pool(const PoolOptions& o, PoolClient& client) {
 
     std::vector<pollfd> fds;
     std::vector<std::size_t> of;
+    bool exiting = false;  // a child has closed its stdout: it is exiting, and is reaped at once
     for (std::size_t q = 0; q < running.size(); ++q)
       if (!running[q].eof) fds.push_back({running[q].out_fd, POLLIN, 0}), of.push_back(q);
-    if (poll(fds.data(), fds.size(), o.poll_ms) > 0)
+      else exiting = true;
+    if (poll(fds.data(), fds.size(), exiting ? 1 : o.poll_ms) > 0)
       for (std::size_t k = 0; k < fds.size(); ++k)
         if (fds[k].revents & (POLLIN | POLLHUP | POLLERR)) read_lines(running[of[k]], client, false);
     for (std::size_t q = 0; q < running.size();) {
