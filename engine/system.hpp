@@ -9,6 +9,7 @@
 
 #include "engine/box.hpp"
 #include "engine/contact/batch.hpp"
+#include "engine/contact_record.hpp"
 #include "engine/material.hpp"
 #include "engine/neighbor.hpp"
 #include "engine/particles.hpp"
@@ -26,11 +27,8 @@ struct ContactHistory {
   std::uint8_t touching = 0;
 };
 
-// One contact's force on particle i and its branch: the segment from `from` (x_i minus the
-// minimum-image r_i - r_j, or the contact point on a wall) to `to` = x_i. For the stress field.
-struct ContactForce {
-  Vec3 to, from, f;
-};
+// One contact's force on particle i and its branch (engine/contact_record.hpp), for the stress.
+using ContactForce = ContactRecord;
 
 struct Wall {
   Vec3 point, normal, velocity;

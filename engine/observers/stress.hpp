@@ -12,8 +12,8 @@
 // i.e. the kinetic part is the velocity fluctuation about the window's mass-weighted mean velocity
 // of the cell, built from the first and second moments accumulated per cell.
 //
-// Contacts. A ContactRecord is one contact's force f ON particle i and its branch segment from
-// `from` to `to` = x_i. Pair (i, j), recorded ONCE per pair: from = x_i - (r_i - r_j) with the
+// Contacts. A ContactRecord (engine/contact_record.hpp, as System::contact_forces lists them) is
+// one contact's force f ON particle i and its branch segment from `from` to `to` = x_i. Pair (i, j), recorded ONCE per pair: from = x_i - (r_i - r_j) with the
 // minimum-image difference (the centre-to-centre segment); particle–wall: from = the contact point
 // on the wall. Capillary bridges are recorded the same way (pairs only). For a repulsive contact
 // f ∥ (to - from), so tr(f ⊗ l) > 0: compression positive. σ^c need not be symmetric (tangential
@@ -35,16 +35,13 @@
 #include <utility>
 #include <vector>
 
+#include "engine/contact_record.hpp"
 #include "engine/observers/fields.hpp"
 #include "engine/particles.hpp"
 #include "engine/state.hpp"
 #include "engine/vec3.hpp"
 
 namespace wetdem {
-
-struct ContactRecord {
-  Vec3 to, from, f;
-};
 
 // Per-cell weights (cell index k * ny + j, fraction of the segment's length) of the segment
 // from -> to on grid g, appended to out (cleared first). Pieces outside the grid are omitted, so
