@@ -104,6 +104,16 @@ target_include_directories(wetdem_db PUBLIC ${CMAKE_SOURCE_DIR} ${HDF5_INCLUDE_D
 target_link_libraries(wetdem_db PUBLIC wetdem_engine SQLite::SQLite3 ${HDF5_CXX_LIBRARIES} ${HDF5_LIBRARIES}
   PRIVATE wetdem_warnings)
 
+# The run layer (run/README.md): running a scene to its run file, the observers, the run file's
+# layout.
+add_library(wetdem_run STATIC
+  run/run_record.cpp
+  run/observers.cpp
+  run/driver.cpp
+)
+target_include_directories(wetdem_run PUBLIC ${CMAKE_SOURCE_DIR} ${CMAKE_BINARY_DIR}/generated)
+target_link_libraries(wetdem_run PUBLIC wetdem_engine wetdem_db fmt::fmt PRIVATE wetdem_warnings)
+
 add_library(wetdem_study STATIC
   study/study_file.cpp
   study/canonical.cpp
@@ -117,7 +127,7 @@ add_library(wetdem_study STATIC
   study/check.cpp
 )
 target_include_directories(wetdem_study PUBLIC ${CMAKE_SOURCE_DIR})
-target_link_libraries(wetdem_study PUBLIC wetdem_engine wetdem_db fmt::fmt tomlplusplus::tomlplusplus
+target_link_libraries(wetdem_study PUBLIC wetdem_engine wetdem_db wetdem_run fmt::fmt tomlplusplus::tomlplusplus
   GSL::gsl PRIVATE wetdem_warnings)
 
 add_library(wetdem_reports STATIC
@@ -132,7 +142,7 @@ target_link_libraries(wetdem_reports PUBLIC wetdem_db wetdem_study fmt::fmt PRIV
 
 add_executable(wetdem cli/main.cpp cli/run_command.cpp cli/study_command.cpp cli/bench_command.cpp
   cli/accuracy_command.cpp cli/snapshot_command.cpp)
-target_link_libraries(wetdem PRIVATE wetdem_engine wetdem_db wetdem_study wetdem_reports CLI11::CLI11
+target_link_libraries(wetdem PRIVATE wetdem_engine wetdem_db wetdem_run wetdem_study wetdem_reports CLI11::CLI11
   wetdem_warnings)
 
 if(WETDEM_TESTS)

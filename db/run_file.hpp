@@ -2,14 +2,9 @@
 // The HDF5 run store: one file per run, written under a temporary name and renamed into place by
 // commit(), so a crash, an interrupted run or a bad input never leaves a half-written run file.
 //
-// Layout written by `wetdem run` (cli/run_command.cpp):
-//   /scene/text          the scene as run (TOML, --set overrides applied)
-//   /scene/derived       attributes: stability bound, t_c_min, dt, steps, damping per material
-//   /provenance          attributes: version, git commit, seed, run id, threads, host, times,
-//                        command line
-//   /stats               attributes: wall time, throughput
-//   /trace/<id>          N x 16 table t,x,y,z,vx,vy,vz,wx,wy,wz,fx,fy,fz,tx,ty,tz
-// A table carries its column names as the string attribute `columns` ("t,x,y,...").
+// This is the store, not the layout: what `wetdem run` writes where, and how it is read back, is
+// run/run_record.hpp (RunRecord), the one place the run file's groups are named. The readers
+// below are generic (`wetdem export`, checkpoints, tests).
 //
 // Every file (run files and checkpoints, db/checkpoint.hpp) starts with a 512-byte HDF5 user
 // block that HDF5 itself ignores and any HDF5 reader skips. commit() writes into it, after the
