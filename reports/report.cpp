@@ -24,12 +24,12 @@
 #include <utility>
 
 #include "db/catalogue.hpp"
-#include "db/run_file.hpp"
 #include "engine/observers/fields.hpp"
 #include "reports/plot.hpp"
 #include "reports/regime_figures.hpp"
 #include "reports/snapshot_figure.hpp"
 #include "reports/svg.hpp"
+#include "run/run_record.hpp"
 #include "study/analysis.hpp"
 #include "study/regime.hpp"
 #include "study/results.hpp"
@@ -137,14 +137,11 @@ RunData load_run(const std::string& dir, const CatalogueRun& r, const Catalogue&
     return d;
   }
   try {
-    verify_run_file(d.file);  // a truncated or damaged run file is reported, not plotted
-    const std::vector<std::string> ds = list_datasets(d.file);
-    auto has = [&](const std::string& name) {
-      return std::binary_search(ds.begin(), ds.end(), name);
-    };
-    if (has("/series")) {
-      std::size_t cols = 0;
-      const std::vector<double> rows = read_table(d.file, "/series", cols);
+    const RunRecord rec = RunRecord::open(d.file);
+    rec.verify();  // a truncated or damaged run file is reported, not plotted
+    if (const auto series = rec.series()) {
+      const std::size_t cols = series->cols;
+      const std::vector<double>& rows = series->rows;
       if (cols >= 2) {
         for (std::size_t i = 0; i + cols <= rows.size(); i += cols) {
           d.t.push_back(rows[i]);
@@ -153,29 +150,28 @@ RunData load_run(const std::string& dir, const CatalogueRun& r, const Catalogue&
         d.has_series = !d.t.empty();
       }
     }
-    d.window = last_field_window(d.file);  // study/results.hpp: a stopped run's last sampled one
+    d.window = rec.field_window();  // run/run_record.hpp: a stopped run's last sampled one
     if (d.window >= 0) {
-      const std::string p = fmt::format("/fields/{}", d.window);
-      std::size_t cols = 0;
-      d.phi = read_table(d.file, p + "/phi", cols);
-      d.band = read_table(d.file, p + "/band", cols);
-      d.y = read_table(d.file, p + "/y", cols);
-      d.z = read_table(d.file, p + "/z", cols);
-      d.t0 = read_attribute(d.file, p, "t0");
-      d.t1 = read_attribute(d.file, p, "t1");
+      const std::string p = RunRecord::field_window_path(d.window);
+      d.phi = rec.field(d.window, "phi");
+      d.band = rec.field(d.window, "band");
+      d.y = rec.field(d.window, "y");
+      d.z = rec.field(d.window, "z");
+      d.t0 = rec.field_attribute(d.window, "t0");
+      d.t1 = rec.field_attribute(d.window, "t1");
       // The fit's pairs: band cells that are bulk (engine/observers/fields.hpp bulk_cells), with
       // a finite Bo_loc. Recomputed from the stored fields, so run files written before the bulk
       // filter existed give the same pairs as new ones (whose /band_pairs already apply it).
-      const auto attrs = read_string_attributes(d.file, p);
+      const auto attrs = rec.field_string_attributes(d.window);
       const auto filter = attrs.find("band_pairs_cells");
-      if (has(p + "/band_pairs") && filter != attrs.end() && filter->second == "band and bulk") {
-        const std::vector<double> pairs = read_table(d.file, p + "/band_pairs", cols);
+      if (rec.has_field(d.window, "band_pairs") && filter != attrs.end() && filter->second == "band and bulk") {
+        const std::vector<double> pairs = rec.field(d.window, "band_pairs");
         for (std::size_t i = 0; i + 1 < pairs.size(); i += 2) {
           d.pair_bo.push_back(pairs[i]);
           d.pair_phi.push_back(pairs[i + 1]);
         }
-      } else if (has(p + "/bo_local") && d.phi.size() == d.y.size() * d.z.size() && !d.phi.empty()) {
-        const std::vector<double> bo = read_table(d.file, p + "/bo_local", cols);
+      } else if (rec.has_field(d.window, "bo_local") && d.phi.size() == d.y.size() * d.z.size() && !d.phi.empty()) {
+        const std::vector<double> bo = rec.field(d.window, "bo_local");
         FieldGrid g;
         g.ny = static_cast<int>(d.y.size());
         g.nz = static_cast<int>(d.z.size());

@@ -9,47 +9,36 @@
 #include <numeric>
 #include <stdexcept>
 
-#include "db/run_file.hpp"
 #include "reports/svg.hpp"
+#include "run/run_record.hpp"
 
 namespace wetdem {
 
-std::vector<int> snapshot_indices(const std::string& file) {
-  std::vector<int> ks;
-  for (const auto& d : list_datasets(file)) {
-    int k = -1;
-    char rest[2];
-    if (std::sscanf(d.c_str(), "/snapshots/%d/positio%1[n]", &k, rest) == 2) ks.push_back(k);
-  }
-  std::sort(ks.begin(), ks.end());
-  return ks;
-}
+std::vector<int> snapshot_indices(const std::string& file) { return RunRecord::open(file).snapshots(); }
 
-double snapshot_time(const std::string& file, int k) {
-  return read_attribute(file, fmt::format("/snapshots/{}", k), "time");
-}
+double snapshot_time(const std::string& file, int k) { return RunRecord::open(file).snapshot_time(k); }
 
 SnapshotFrame read_snapshot(const std::string& file, std::optional<double> time) {
-  const std::vector<int> ks = snapshot_indices(file);
+  const RunRecord rec = RunRecord::open(file);
+  const std::vector<int> ks = rec.snapshots();
   if (ks.empty())
     throw std::runtime_error(
         fmt::format("{}: no snapshots (add [output.snapshots] times = [...])", file));
   SnapshotFrame f;
   f.index = ks.back();
-  f.time = snapshot_time(file, f.index);
+  f.time = rec.snapshot_time(f.index);
   if (time) {
     double gap = std::numeric_limits<double>::max();
     for (int k : ks) {
-      const double t = snapshot_time(file, k);
+      const double t = rec.snapshot_time(k);
       if (std::abs(t - *time) < gap) gap = std::abs(t - *time), f.index = k, f.time = t;
     }
   }
   const std::string g = fmt::format("/snapshots/{}", f.index);
-  std::size_t cols = 0;
-  f.position = read_table(file, g + "/position", cols);
-  f.velocity = read_table(file, g + "/velocity", cols);
-  f.radius = read_table(file, g + "/radius", cols);
-  f.fixed = read_table(file, g + "/fixed", cols);
+  f.position = rec.snapshot_table(f.index, "position");
+  f.velocity = rec.snapshot_table(f.index, "velocity");
+  f.radius = rec.snapshot_table(f.index, "radius");
+  f.fixed = rec.snapshot_table(f.index, "fixed");
   if (f.position.size() != 3 * f.radius.size() || f.velocity.size() != 3 * f.radius.size() ||
       f.fixed.size() != f.radius.size())
     throw std::runtime_error(

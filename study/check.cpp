@@ -10,7 +10,7 @@
 #include <stdexcept>
 
 #include "db/checkpoint.hpp"
-#include "db/run_file.hpp"
+#include "run/run_record.hpp"
 #include "study/results.hpp"
 #include "study/scheduler.hpp"
 #include "study/slurm.hpp"
@@ -43,12 +43,13 @@ std::string set_aside(const fs::path& from) {
 
 std::string run_file_problem(const std::string& file, const CatalogueRun& r) {
   try {
-    verify_run_file(file);
-    const auto prov = read_string_attributes(file, "/provenance");
+    const RunRecord rec = RunRecord::open(file);
+    rec.verify();
+    const auto prov = rec.provenance();
     const auto id = prov.find("run_id");
     if (id != prov.end() && id->second != r.id)
       return fmt::format("{}: is the run file of run {}, not {}", file, id->second, r.id);
-    if (read_text(file, "/scene/text") != r.scene_text)
+    if (rec.scene_text() != r.scene_text)
       return fmt::format("{}: holds another scene than the catalogue's for run {}", file, r.id);
     return {};
   } catch (const std::exception& e) {

@@ -22,7 +22,8 @@
 //                          verdict (0 undetermined, 1 band, 2 blocks); study/regime.hpp
 //
 // A result the run does not have (no series, no fields) is absent, never zero. A run file that
-// does not verify (db/run_file.hpp verify_run_file: truncated, damaged) throws, naming it.
+// does not verify (db/run_file.hpp verify_run_file: truncated, damaged) throws, naming it. The
+// file is read through run/run_record.hpp, which owns its layout.
 #include <map>
 #include <string>
 
@@ -30,9 +31,9 @@ namespace wetdem {
 
 std::map<std::string, double> read_run_results(const std::string& run_file);
 
-// The field window the results and the report use: the last one the run completed (its t1 within
-// the simulated shear time), else the last one with samples (a run that stop_when_stationary ended
-// inside it), else the last one; -1 without /fields.
+// The field window the results and the report use (run/run_record.hpp RunRecord::field_window):
+// the last one the run completed (its t1 within the simulated shear time), else the last one with
+// samples (a run that stop_when_stationary ended inside it), else the last one; -1 without /fields.
 int last_field_window(const std::string& run_file);
 
 }  // namespace wetdem
