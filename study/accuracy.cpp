@@ -10,8 +10,8 @@
 #include <sstream>
 #include <toml++/toml.h>
 
-#include "db/run_file.hpp"
 #include "engine/scene.hpp"
+#include "run/run_record.hpp"
 #include "study/results.hpp"
 
 namespace fs = std::filesystem;
@@ -72,12 +72,6 @@ std::string value_text(const toml::node& n) {
     return out + "]";
   }
   return {};  // a table or a date: not a value of a scene key
-}
-
-std::string scene_text(const std::string& run_file) {
-  std::ostringstream os;
-  export_csv(run_file, "/scene/text", os);
-  return os.str();
 }
 
 }  // namespace
@@ -211,27 +205,20 @@ AccuracyMetrics read_accuracy_metrics(const std::string& run_file) {
   m.value["band_phi"] = get("band_phi");
   m.value["band_centre_dp"] = kNaN;
   m.value["band_width_dp"] = kNaN;
-  const std::vector<std::string> ds = list_datasets(run_file);
-  int last = -1;
-  for (int k = 0; std::binary_search(ds.begin(), ds.end(), fmt::format("/fields/{}/vx", k)); ++k) last = k;
-  const Scene scene = parse_scene(scene_text(run_file), run_file);
-  if (last >= 0 && scene.cell) {
-    const std::string p = fmt::format("/fields/{}", last);
-    std::size_t cols = 0;
-    const std::vector<double> vx = read_table(run_file, p + "/vx", cols);
-    const std::vector<double> y = read_table(run_file, p + "/y", cols);
-    const std::vector<double> z = read_table(run_file, p + "/z", cols);
+  const RunRecord rec = RunRecord::open(run_file);
+  const int last = rec.field_window();  // the window of the results (run/run_record.hpp)
+  const Scene scene = parse_scene(rec.scene_text(), run_file);
+  if (last >= 0 && rec.has_field(last, "vx") && scene.cell) {
+    const std::vector<double> vx = rec.field(last, "vx");
+    const std::vector<double> y = rec.field(last, "y");
+    const std::vector<double> z = rec.field(last, "z");
     const CellSpec& c = *scene.cell;
     const double d_p = 0.5 * (c.diameter_min + c.diameter_max);
     const BandFit b = fit_band(vx, y, z, 0.5 * c.v_shear, scene.domain_min.z + 0.5 * c.fill_height_dp * d_p);
     m.value["band_centre_dp"] = (b.centre - 0.5 * c.size_dp[1] * d_p) / d_p;  // from the split
     m.value["band_width_dp"] = b.width / d_p;
   }
-  try {
-    m.deposition_seconds = read_attribute(run_file, "/deposition", "wall_seconds");
-  } catch (const std::runtime_error&) {
-    m.deposition_seconds = 0;  // not a cell
-  }
+  m.deposition_seconds = rec.scalars().deposition_wall_seconds.value_or(0);  // 0: not a cell
   return m;
 }
 

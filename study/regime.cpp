@@ -15,7 +15,7 @@
 #include <stdexcept>
 #include <utility>
 
-#include "db/run_file.hpp"
+#include "run/run_record.hpp"
 #include "study/analysis.hpp"
 
 namespace wetdem {
@@ -437,25 +437,22 @@ void measure_heave(RegimeAnalysis& a, const std::vector<double>& strip_y,
 }
 
 bool read_regime(const std::string& file, RegimeAnalysis& out, std::string& why) {
-  const std::vector<std::string> ds = list_datasets(file);
-  auto has = [&](const std::string& d) { return std::binary_search(ds.begin(), ds.end(), d); };
-  int last = -1;
-  for (int k = 0; has(fmt::format("/fields/{}/phi", k)); ++k)
-    if (has(fmt::format("/fields/{}/vx", k))) last = k;
-  if (last < 0) {
+  const RunRecord rec = RunRecord::open(file);
+  const int last = rec.field_window();  // the window of the results (run/run_record.hpp)
+  if (last < 0 || !rec.has_field(last, "vx")) {
     why = "no field window with v_x (no [output.fields])";
     return false;
   }
   RegimeField f;
-  try {
-    f.v_shear = read_attribute(file, "/cell", "v_shear");
-  } catch (const std::runtime_error&) {
+  if (const auto v = rec.scalars().v_shear) {
+    f.v_shear = *v;
+  } else {
     why = "no /cell v_shear: not a shear-cell run";
     return false;
   }
-  if (has("/scene/text")) {
+  if (rec.has("/scene/text")) {
     try {
-      const toml::table t = toml::parse(read_text(file, "/scene/text"));
+      const toml::table t = toml::parse(rec.scene_text());
       const auto lo = t["cell"]["diameter_min"].value<double>();
       const auto hi = t["cell"]["diameter_max"].value<double>();
       if (lo && hi) f.d_p = 0.5 * (*lo + *hi);
@@ -466,30 +463,29 @@ bool read_regime(const std::string& file, RegimeAnalysis& out, std::string& why)
     why = "no [cell] diameters in /scene/text";
     return false;
   }
-  const std::string p = fmt::format("/fields/{}", last);
-  std::size_t cols = 0;
-  f.phi = read_table(file, p + "/phi", cols);
-  f.vx = read_table(file, p + "/vx", cols);
-  f.y = read_table(file, p + "/y", cols);
-  f.z = read_table(file, p + "/z", cols);
+  const std::string p = RunRecord::field_window_path(last);
+  f.phi = rec.field(last, "phi");
+  f.vx = rec.field(last, "vx");
+  f.y = rec.field(last, "y");
+  f.z = rec.field(last, "z");
   try {
     out = classify_regime(f);
   } catch (const std::invalid_argument& e) {
     why = fmt::format("{}: {}", p, e.what());
     return false;
   }
-  if (!(has("/surface/z_surf") && has("/surface/y") && has("/series"))) {
+  const auto surface = rec.surface();
+  if (!surface) {
     out.heave.why = "no surface profile (no [output.series])";
     return true;
   }
-  const std::vector<double> strip_y = read_table(file, "/surface/y", cols);
-  const std::vector<double> z_surf = read_table(file, "/surface/z_surf", cols);
-  const std::vector<double> rows = read_table(file, "/series", cols);
+  const RunRecord::Table series = *rec.series();
   std::vector<double> t;
-  for (std::size_t i = 0; cols > 0 && i + cols <= rows.size(); i += cols) t.push_back(rows[i]);
+  for (std::size_t i = 0; series.cols > 0 && i + series.cols <= series.rows.size(); i += series.cols)
+    t.push_back(series.rows[i]);
   try {
-    measure_heave(out, strip_y, z_surf, t, read_attribute(file, p, "t0"),
-                  read_attribute(file, p, "t1"));
+    measure_heave(out, surface->strip_y, surface->z_surf, t, rec.field_attribute(last, "t0"),
+                  rec.field_attribute(last, "t1"));
   } catch (const std::invalid_argument& e) {
     out.heave = Heave{};
     out.heave.why = e.what();

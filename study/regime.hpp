@@ -143,7 +143,8 @@ void measure_heave(RegimeAnalysis& a, const std::vector<double>& strip_y,
                    const std::vector<double>& z_surf, const std::vector<double>& t, double t0,
                    double t1);
 
-// Both from a run file: the last field window with v_x (/fields/k/vx, phi, y, z, t0, t1), V from
+// Both from a run file (run/run_record.hpp): the field window of the results
+// (RunRecord::field_window, which must have v_x: /fields/k/vx, phi, y, z, t0, t1), V from
 // /cell v_shear, d_p from the scene's [cell] diameters, the surface from /surface and /series.
 // Returns false with `why` set when the file has no such window or no cell; the surface part is
 // skipped (heave.why says so) without /surface. Read errors throw std::runtime_error.
