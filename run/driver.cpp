@@ -309,8 +309,7 @@ RunSummary Driver::run() {
   }
   events_.phase_ended(RunPhase::shear);
   for (const auto& o : observers_)
-    if (const auto* s = dynamic_cast<const StationarityObserver*>(o.get()); s && s->stop())
-      events_.stopped_stationary(s->monitor().stationary_at(), s->monitor().reason());
+    if (o->stop()) events_.stopped_stationary(o->stopped_at(), o->stop_reason());
   const double wall = shear_wall();
   const double psps =
       wall > 0 ? static_cast<double>(n_particles) * static_cast<double>(steps_done) / wall : 0.0;

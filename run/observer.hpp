@@ -26,8 +26,11 @@ class Observer {
   // After step k >= 1: whether sample() is due, and the sample.
   virtual bool due(long k) const = 0;
   virtual void sample(const System& sys, long k) = 0;
-  // After the samples of step k: true when the run should end there (stop_when_stationary).
+  // After the samples of step k: true when the run should end there (stop_when_stationary), and
+  // then when (shear time) and why.
   virtual bool stop() const { return false; }
+  virtual double stopped_at() const { return 0; }
+  virtual std::string stop_reason() const { return {}; }
 
   // Whether the observer records during a cell's deposition too (then its state is part of a
   // deposition checkpoint as well); the others start at shear step 0.

@@ -122,6 +122,8 @@ class StationarityObserver : public Observer {
   bool due(long) const override { return true; }
   void sample(const System& sys, long k) override;
   bool stop() const override { return monitor_.stationary(); }
+  double stopped_at() const override { return monitor_.stationary_at(); }
+  std::string stop_reason() const override { return monitor_.reason(); }
   void save_state(StateArchive& ar) const override { monitor_.save_state(ar, "stationarity/"); }
   void restore_state(const StateArchive& ar) override { monitor_.restore_state(ar, "stationarity/"); }
   void write(RunRecord& record, const System& end) const override;

@@ -10,6 +10,7 @@ add_executable(wetdem_unit_tests
   unit/test_neighbor.cpp
   unit/test_scene.cpp
   unit/test_run_file.cpp
+  unit/test_run_record.cpp
   unit/test_catalogue.cpp
   unit/test_health.cpp
   unit/test_sphere_box.cpp
@@ -27,7 +28,7 @@ add_executable(wetdem_unit_tests
   unit/test_accuracy.cpp
   unit/test_storage.cpp
 )
-target_link_libraries(wetdem_unit_tests PRIVATE wetdem_engine wetdem_db wetdem_reports wetdem_study
+target_link_libraries(wetdem_unit_tests PRIVATE wetdem_engine wetdem_db wetdem_run wetdem_reports wetdem_study
   GTest::gtest_main wetdem_warnings)
 gtest_discover_tests(wetdem_unit_tests PROPERTIES LABELS unit DISCOVERY_TIMEOUT 60)
 
