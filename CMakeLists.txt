@@ -121,7 +121,7 @@ add_library(wetdem_run STATIC
   run/driver.cpp
 )
 target_include_directories(wetdem_run PUBLIC ${CMAKE_SOURCE_DIR} ${CMAKE_BINARY_DIR}/generated)
-target_link_libraries(wetdem_run PUBLIC wetdem_engine wetdem_db fmt::fmt PRIVATE wetdem_warnings)
+target_link_libraries(wetdem_run PUBLIC wetdem_common wetdem_engine wetdem_db fmt::fmt PRIVATE wetdem_warnings)
 
 add_library(wetdem_study STATIC
   study/study_file.cpp

@@ -23,6 +23,9 @@
 #include <tuple>
 #include <utility>
 
+#include "common/atomic_file.hpp"
+#include "common/host.hpp"
+#include "common/utc.hpp"
 #include "db/catalogue.hpp"
 #include "engine/observers/fields.hpp"
 #include "reports/plot.hpp"
@@ -33,6 +36,7 @@
 #include "study/analysis.hpp"
 #include "study/regime.hpp"
 #include "study/results.hpp"
+#include "study/study_dir.hpp"
 #include "wetdem/version.hpp"
 
 extern char** environ;
@@ -130,7 +134,7 @@ RunData load_run(const std::string& dir, const CatalogueRun& r, const Catalogue&
   d.run = r;
   d.results = cat.results(r.id);
   d.d_p = mean_diameter_of_scene(r.scene_text);
-  d.file = (fs::path(dir) / "runs" / r.id / "run.h5").string();
+  d.file = StudyDir(dir).run(r.id).run_file().string();
   if (!fs::exists(d.file)) {
     d.problem = fmt::format("run {}: no run file {}", r.id, d.file);
     return d;
@@ -321,7 +325,7 @@ class Report {
                      const std::string& css_class = "") {
     if (const auto h = again(stem)) return *h;
     const std::string svg_path = (fs::path(out_dir_) / (stem + ".svg")).string();
-    write_file(svg_path, svg);
+    write_file_atomic(svg_path, svg);
     outcome_.svgs.push_back(svg_path);
     convert(svg_path, (fs::path(out_dir_) / (stem + ".png")).string());
     return html_[stem] = fmt::format(
@@ -347,16 +351,6 @@ class Report {
   ReportOutcome& outcome() { return outcome_; }
   const std::string& png_note() const { return png_note_; }
 
-  static void write_file(const std::string& path, const std::string& text) {
-    const std::string tmp = path + ".tmp";
-    {
-      std::ofstream out(tmp, std::ios::binary);
-      out << text;
-      out.close();
-      if (!out) throw std::runtime_error(fmt::format("{}: cannot write", tmp));
-    }
-    fs::rename(tmp, path);
-  }
 
  private:
   static std::string find_program(const std::string& name) {
@@ -959,8 +953,6 @@ std::string run_table_section(const StudyRuns& s, const Catalogue& cat) {
 
 std::string provenance_section(const StudyRuns& s, const Catalogue& cat, const std::string& dir) {
   std::string body = heading("provenance", "Provenance");
-  char host[256] = {};
-  ::gethostname(host, sizeof host - 1);
   std::set<std::string> hosts, builds;
   for (const RunData& d : s.data) {
     if (!d.run.host.empty()) hosts.insert(d.run.host);
@@ -974,16 +966,11 @@ std::string provenance_section(const StudyRuns& s, const Catalogue& cat, const s
     for (const auto& x : set) out += (out.empty() ? "" : ", ") + html_escape(x);
     return out.empty() ? std::string("—") : out;
   };
-  const std::time_t now = std::chrono::system_clock::to_time_t(std::chrono::system_clock::now());
-  std::tm tm{};
-  gmtime_r(&now, &tm);
-  char when[32];
-  std::strftime(when, sizeof when, "%Y-%m-%dT%H:%M:%SZ", &tm);
   body += fmt::format(
       "<table><tr><th>report written by</th><td>wetdem {} (git {}) on {} at {}</td></tr>\n"
       "<tr><th>runs computed by</th><td>{}</td></tr>\n<tr><th>run hosts</th><td>{}</td></tr>\n"
       "<tr><th>study directory</th><td><code>{}</code></td></tr></table>\n",
-      html_escape(kVersion), html_escape(kGitCommit), html_escape(host), when, joined(builds),
+      html_escape(kVersion), html_escape(kGitCommit), html_escape(host_name()), utc_now(), joined(builds),
       joined(hosts), html_escape(fs::absolute(dir).lexically_normal().string()));
   for (const std::string& name : s.studies) {
     const auto st = cat.study(name);
@@ -1072,7 +1059,7 @@ std::vector<std::string> report_studies(const Catalogue& cat, const ReportOption
 }  // namespace
 
 ReportOutcome write_study_report(const ReportOptions& o) {
-  const fs::path catalogue_file = fs::path(o.dir) / "catalogue.sqlite";
+  const fs::path catalogue_file = StudyDir(o.dir).catalogue();
   if (!fs::exists(catalogue_file))
     throw std::runtime_error(fmt::format("{}: no study catalogue (catalogue.sqlite) here", o.dir));
   const Catalogue cat = Catalogue::open(catalogue_file.string());
@@ -1097,7 +1084,7 @@ ReportOutcome write_study_report(const ReportOptions& o) {
 
   ReportOutcome& out = rep.outcome();
   out.png_note = rep.png_note();
-  Report::write_file(html_path.string(), page_head(runs, out) + body + "</body>\n</html>\n");
+  write_file_atomic(html_path.string(), page_head(runs, out) + body + "</body>\n</html>\n");
   out.html = html_path.string();
   return out;
 }

@@ -4,7 +4,7 @@
 // figure as a separate .svg and .png (the PNGs by `rsvg-convert`, Debian package librsvg2-bin,
 // run as a subprocess; without it the PNGs are skipped and the report says so).
 //
-// Content, from the study directory's catalogue and run files (study/scheduler.hpp):
+// Content, from the study directory's catalogue and run files (study/study_dir.hpp):
 //   A/A0 against time, one plot per V, one curve per γ              (paper Figs. 4 and 9)
 //   φ(y, z) maps of the smallest, a middle and the largest γ per V  (Figs. 3 and 8)
 //   the regime per V: band width W(z) and surface z_surf(y) at the end of shear, one curve per

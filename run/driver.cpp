@@ -14,6 +14,8 @@
 #include <string>
 #include <vector>
 
+#include "common/host.hpp"
+#include "common/utc.hpp"
 #include "db/checkpoint.hpp"
 #include "engine/health.hpp"
 #include "engine/state.hpp"
@@ -31,18 +33,7 @@ namespace {
 using Clock = std::chrono::steady_clock;
 
 std::string iso_utc(std::chrono::system_clock::time_point tp) {
-  const std::time_t t = std::chrono::system_clock::to_time_t(tp);
-  std::tm tm{};
-  gmtime_r(&t, &tm);
-  char buf[32];
-  std::strftime(buf, sizeof buf, "%Y-%m-%dT%H:%M:%SZ", &tm);
-  return buf;
-}
-
-std::string host_name() {
-  char buf[256] = {};
-  if (gethostname(buf, sizeof buf - 1) != 0) return "unknown";
-  return buf;
+  return format_utc(std::chrono::system_clock::to_time_t(tp), "%Y-%m-%dT%H:%M:%SZ");
 }
 
 // The checkpoint to continue from (--resume): the newest one that verifies and holds this scene

@@ -5,7 +5,7 @@
 // Study directory (DIR):
 //   DIR/catalogue.sqlite      the catalogue (db/catalogue.hpp); only managers write it
 //   DIR/runs/<id>/scene.toml  the run's fully resolved scene (what the worker runs)
-//   DIR/runs/<id>/run.h5      the run file, once the run has finished (db/run_file.hpp)
+//   DIR/runs/<id>/run.h5      the run file, once the run has finished (run/run_record.hpp)
 //   DIR/runs/<id>/checkpoint.h5  its last checkpoint while it is unfinished, and the one before
 //                                it, checkpoint.prev.h5 (db/checkpoint.hpp)
 //   DIR/runs/<id>/log.txt     the worker's messages, all attempts
