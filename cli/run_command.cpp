@@ -817,7 +817,7 @@ int run_command(const RunOptions& o) {
       const int bed = scene.cell ? scene.cell->material
                                  : (scene.particles.empty() ? 0 : scene.particles.front().material);
       const Material& m = scene.materials[static_cast<std::size_t>(bed)];
-      const double f_max = std::numbers::pi * field_d * m.surface_tension * std::cos(m.contact_angle);
+      const double f_max = WillettBridge::f_max(0.5 * field_d, m.surface_tension, m.contact_angle);
       const std::vector<double> bo = local_bond_number(pressure, f_max, field_d);
       rf.write_table(p + "/pressure", pressure, ny, {});
       rf.write_table(p + "/bo_local", bo, ny, {});

@@ -4,7 +4,8 @@
 
 #include <algorithm>
 #include <cmath>
-#include <numbers>
+
+#include "engine/contact/willett.hpp"
 
 namespace wetdem {
 
@@ -29,7 +30,7 @@ double bridge_speed(const System& sys) {
       const PairParams& pp = table(a, b);
       if (!pp.bridges() || m_min[a] == 0 || m_min[b] == 0) continue;
       const double r_star = r_min[a] * r_min[b] / (r_min[a] + r_min[b]);
-      const double f_max = 2.0 * std::numbers::pi * (2.0 * r_star) * pp.gamma_cos_theta;
+      const double f_max = WillettBridge::f_max(2.0 * r_star, pp.gamma_cos_theta);
       const double m_star = m_min[a] * m_min[b] / (m_min[a] + m_min[b]);
       v = std::max(v, std::sqrt(2.0 * f_max * pp.s_c / m_star));
     }
@@ -37,7 +38,7 @@ double bridge_speed(const System& sys) {
     for (int a = 0; a < table.n; ++a) {
       const PairParams& pp = w.params[static_cast<std::size_t>(a)];
       if (!pp.bridges() || m_min[a] == 0) continue;
-      const double f_max = 2.0 * std::numbers::pi * (2.0 * r_min[a]) * pp.gamma_cos_theta;
+      const double f_max = WillettBridge::f_max(2.0 * r_min[a], pp.gamma_cos_theta);
       v = std::max(v, std::sqrt(2.0 * f_max * pp.s_c / m_min[a]));
     }
   return v;

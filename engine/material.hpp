@@ -56,7 +56,8 @@ struct PairParams {
   double s_c = 0;              // rupture distance (1 + theta/2) V_b^{1/3}; 0 without bridges
   CapillaryForm capillary_form = CapillaryForm::willett2000;
 
-  bool bridges() const { return gamma_cos_theta > 0 && bridge_volume > 0; }
+  // Without a branch, so that a batch of contacts selects on it in SIMD lanes.
+  bool bridges() const { return (gamma_cos_theta > 0) & (bridge_volume > 0); }
 };
 
 double harmonic_mean(double a, double b);

@@ -324,68 +324,6 @@ void System::compute_forces() {
   std::visit([this](auto model) { force_loop<decltype(model)>(false); }, model_);
 }
 
-namespace {
-
-// What a touching contact does to particle i (its partner gets the opposite force):
-// the force, n x F_t (the tangential torque on i is -R_i n x F_t, on j -R_j n x F_t) and the
-// rolling torque 2R* n x F_r (on j the opposite).
-struct Contact {
-  Vec3 f, n_x_ft, rolling_torque;
-};
-
-// The laws of a touching pair or particle–wall contact: normal, tangential, rolling, and the
-// bridge pull F_max (formed at contact). v_rel: velocity of i relative to its partner at the
-// contact point; w_rel: w_i - w_j (w_i against a wall). R* = R_i against a wall.
-template <class Model>
-inline Contact touching(const PairParams& pp, ContactHistory& h, const Vec3& nv, const Vec3& v_rel,
-                        const Vec3& w_rel, double xi, double r_star, double dt) {
-  const double vn = dot(v_rel, nv);
-  const Vec3 v_t = v_rel - vn * nv;
-  const double sqrt_rxi = std::sqrt(r_star * xi);
-  const double fn = HertzNormal::evaluate_at_radius(pp.e_star, pp.a_n, sqrt_rxi, xi, -vn);
-  MindlinTangential::History th{h.ft};
-  const Vec3 ft =
-      MindlinTangential::evaluate({pp.g_star, pp.a_t, pp.mu_s}, th, nv, v_t, sqrt_rxi, fn, dt);
-  h.ft = th.f_el;
-  h.touching = 1;
-  double fn_total = fn;
-  if constexpr (Model::capillary) {
-    if (pp.bridges()) {
-      h.bridge = 1;
-      fn_total -= 2.0 * std::numbers::pi * (2.0 * r_star) * pp.gamma_cos_theta;
-    }
-  }
-  Contact c{fn_total * nv + ft, cross(nv, ft), Vec3{}};
-  if constexpr (Model::rolling) {
-    if (pp.mu_r > 0) {
-      const Vec3 v_r = RollingFriction::rolling_velocity(r_star, nv, w_rel);
-      RollingFriction::History rh{h.xr};
-      const Vec3 fr = RollingFriction::evaluate(
-          {pp.mu_r}, rh, nv, v_r, MindlinTangential::stiffness({pp.g_star, 0, 0}, sqrt_rxi),
-          pp.a_t * sqrt_rxi, fn, dt);
-      h.xr = rh.xi_r;
-      c.rolling_torque = (2.0 * r_star) * cross(nv, fr);
-    }
-  }
-  return c;
-}
-
-// A bridge across the gap s > 0 (R_eff = 2R*): its pull on i, or nothing once it has ruptured.
-inline Vec3 bridge_across_gap(const PairParams& pp, ContactHistory& h, double s, double r_star,
-                              const Vec3& nv) {
-  if (s > pp.s_c) {
-    h.bridge = 0;
-    return {};
-  }
-  const double r_eff = 2.0 * r_star;
-  const WillettBridge::Params wp{2.0 * std::numbers::pi * r_eff * pp.gamma_cos_theta,
-                                 WillettBridge::s_scale(pp.capillary_form, r_eff, pp.bridge_volume),
-                                 pp.capillary_form};
-  return (-WillettBridge::pull_at_gap(wp, s)) * nv;
-}
-
-}  // namespace
-
 // What the pair and wall loops read and write: the whole system's arrays (one thread) or one
 // domain's.
 struct System::LoopArrays {

@@ -9,6 +9,7 @@
 
 #include "engine/box.hpp"
 #include "engine/contact/batch.hpp"
+#include "engine/contact/model.hpp"
 #include "engine/material.hpp"
 #include "engine/neighbor.hpp"
 #include "engine/particles.hpp"
@@ -17,14 +18,6 @@
 #include "engine/vec3.hpp"
 
 namespace wetdem {
-
-// History of one pair (or particle–wall) contact, parallel to the neighbour-list slots.
-struct ContactHistory {
-  Vec3 ft;                  // elastic tangential force F_t^el (MindlinTangential)
-  Vec3 xr;                  // rolling spring xi_r (RollingFriction)
-  std::uint8_t bridge = 0;  // liquid bridge present (WillettBridge)
-  std::uint8_t touching = 0;
-};
 
 // One contact's force on particle i and its branch: the segment from `from` (x_i minus the
 // minimum-image r_i - r_j, or the contact point on a wall) to `to` = x_i. For the stress field.
@@ -61,17 +54,6 @@ struct Energy {
   double gravity = 0;     // -m g.x, free particles
   double total() const { return kinetic + rotational + elastic + gravity; }
 };
-
-// Which optional laws the force loop carries; one instantiation per combination that a scene
-// can need. A scene without bridges runs a loop with no capillary code, one without rolling
-// friction a loop with no rolling code.
-template <bool Rolling, bool Capillary>
-struct ContactModel {
-  static constexpr bool rolling = Rolling;
-  static constexpr bool capillary = Capillary;
-};
-using AnyContactModel = std::variant<ContactModel<false, false>, ContactModel<true, false>,
-                                     ContactModel<false, true>, ContactModel<true, true>>;
 
 class System {
  public:

@@ -1,7 +1,8 @@
 #include "engine/contact/batch.hpp"
 
 #include <cmath>
-#include <numbers>
+
+#include "engine/contact/willett.hpp"
 
 // This file is compiled with instruction scheduling before register allocation (CMakeLists.txt):
 // each lane is a long chain of dependent square roots and divisions, and GCC, which leaves
@@ -88,7 +89,7 @@ void evaluate_batch(ContactBatch& b, const PairParams* tab, double dt) {
 
     double fn_total = fn;
     if constexpr (Capillary) {
-      const double pull = 2.0 * std::numbers::pi * (2.0 * r_star) * pp.gamma_cos_theta;
+      const double pull = WillettBridge::f_max(2.0 * r_star, pp.gamma_cos_theta);
       const double pulled = fn_total - pull;
       const bool bridges = (pp.gamma_cos_theta > 0) & (pp.bridge_volume > 0);  // pp.bridges()
       fn_total = bridges ? pulled : fn_total;

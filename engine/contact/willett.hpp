@@ -25,6 +25,11 @@ struct WillettBridge {
     CapillaryForm form;
   };
 
+  // F_max from gamma cos(theta) (PairParams::gamma_cos_theta), as the contact laws use it, and from
+  // gamma and theta (the local Bond number of a run).
+  static double f_max(double r_eff, double gamma_cos_theta) {
+    return 2.0 * std::numbers::pi * r_eff * gamma_cos_theta;
+  }
   static double f_max(double r_eff, double gamma, double theta) {
     return 2.0 * std::numbers::pi * r_eff * gamma * std::cos(theta);
   }
