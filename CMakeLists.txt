@@ -65,6 +65,9 @@ add_library(wetdem_engine STATIC
   engine/restitution.cpp
   engine/neighbor.cpp
   engine/system.cpp
+  engine/system_domains.cpp
+  engine/system_state.cpp
+  engine/pair_loop.cpp
   engine/contact/batch.cpp
   engine/scene.cpp
   engine/scene_reader.cpp

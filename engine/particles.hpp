@@ -24,4 +24,9 @@ struct Particles {
                         int threads = 1);
 };
 
+// A particle's position and radius together, as the pair loop reads them.
+struct PackedParticle {
+  double x, y, z, r;
+};
+
 }  // namespace wetdem

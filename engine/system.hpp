@@ -125,7 +125,7 @@ class System {
   // Recomputes the forces at the current state (used at start; step() calls it itself).
   void compute_forces();
 
-  // Checkpoint and restart. save_state() stores under `prefix` everything the continuation
+  // Checkpoint and restart (engine/system_state.cpp). save_state() stores under `prefix` everything the continuation
   // depends on: the particles in their current (possibly re-sorted) order, the clock and time
   // step, the walls' positions and velocities and last forces, the neighbour list with the
   // positions at its build, the pair and wall contact histories and the wall candidate lists.
@@ -145,18 +145,15 @@ class System {
   static int saved_threads(const StateArchive& ar, const std::string& prefix = "system/");
 
  private:
-  struct LoopArrays;
   // The forces at the current state on one thread; with `kick`, it ends with the second
   // half-kick (the velocity Verlet step's last part).
   template <class Model>
   void force_loop(bool kick);
-  // A step on more than one thread: each thread steps its own domain (below).
+  // A step on more than one thread: each thread steps its own domain (below;
+  // engine/system_domains.cpp).
   void step_domains();
   template <class Model>
   void force_loop_domains();
-  template <class Model>
-  void forces(const LoopArrays& a, ContactBatch& batch, std::vector<ContactForce>* records,
-              Vec3* wall_sums) const;
   void split_domains();
   void gather_domains();
   // A threaded run keeps its state in the domains between rebuilds; this brings p_, hist_,
@@ -188,9 +185,7 @@ class System {
   NeighborList nlist_;
   std::vector<ContactHistory> hist_;       // parallel to nlist_.partner
   std::vector<std::uint8_t> active_;       // parallel to hist_: touching or bridged
-  struct Packed {
-    double x, y, z, r;
-  };
+  using Packed = PackedParticle;
   std::vector<Packed> pos_;  // positions and radii together, as the pair loop reads them
   std::vector<std::vector<std::uint32_t>> wall_candidates_;  // per wall, rebuilt with the list
   std::vector<ContactHistory> wall_hist_;  // [w * N + i]
@@ -205,9 +200,8 @@ class System {
   // evaluated by both, from identical copies of its inputs, so both keep identical histories;
   // each applies the force only to its own particle. During a step no thread touches another's
   // arrays: after the drift each writes its exported particles' state to `out`, and the others
-  // copy their ghosts from there (reading the owner's working arrays instead made their cache
-  // lines travel between the cores every step, and cost 10 % of the step). Each
-  // owned particle's force is summed in the same order as on one thread, so the trajectories do
+  // copy their ghosts from there, so that no thread reads the cache lines another is writing.
+  // Each owned particle's force is summed in the same order as on one thread, so the trajectories do
   // not depend on the thread count. Rebuilt from p_ at each neighbour-list rebuild.
   struct GhostSource {
     std::uint32_t local, domain, src;  // ghost's local index; its owner and its place in `out`
