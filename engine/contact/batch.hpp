@@ -1,12 +1,11 @@
 #pragma once
-// The touching-contact laws of a pair (model.hpp's touching_laws: hertz.hpp, mindlin.hpp,
-// rolling.hpp and the in-contact pull of willett.hpp) for a batch of contacts at once: the same
-// functions as the scalar path, in LaneArithmetic (arithmetic.hpp), over structure-of-arrays
-// lanes, so that the compiler evaluates several contacts per instruction (four with AVX2, eight
-// with AVX-512). A pair contact costs a few square roots and divisions whose latency a
+// The touching-contact laws of a pair (hertz.hpp, mindlin.hpp, rolling.hpp and the in-contact
+// pull of willett.hpp) for a batch of contacts at once: the same formulas, but branch-free over
+// structure-of-arrays lanes, so that the compiler evaluates several contacts per instruction
+// (four with AVX2). A pair contact costs a few square roots and divisions whose latency a
 // one-contact-at-a-time loop cannot hide; in lanes they overlap. Where a division would wait for
 // a square root it is rearranged to run beside it (1/dist = dist/r^2, cap/|F| = cap |F|/|F|^2,
-// R* = R_i R_j/(R_i + R_j)), which moves results by an ulp or two.
+// 1/m^2 taken before the normal is known), which moves results by an ulp or two.
 //
 // Results agree with the scalar laws to round-off. The one branch that cannot be folded is the
 // tangent-plane rotation of a spring: its series form holds only for the tiny turns of one step,
