@@ -1,9 +1,6 @@
 #pragma once
 // The DEM engine: particles, walls, the contact laws composed at compile time, the neighbour list
-// and velocity-Verlet integration of translation and rotation under gravity. By concern: the laws
-// and how they combine in engine/contact/ (model.hpp), the pair and wall loops in pair_loop.*,
-// the integrator's half-kick and drift in integrator.hpp, the threaded step's domains in
-// system_domains.cpp, checkpoints in system_state.cpp.
+// and velocity-Verlet integration of translation and rotation under gravity.
 #include <cstdint>
 #include <functional>
 #include <string>
@@ -128,8 +125,8 @@ class System {
   // Recomputes the forces at the current state (used at start; step() calls it itself).
   void compute_forces();
 
-  // Checkpoint and restart (engine/system_state.cpp). save_state() stores under `prefix`
-  // everything the continuation depends on: the particles in their current (possibly re-sorted) order, the clock and time
+  // Checkpoint and restart (engine/system_state.cpp). save_state() stores under `prefix` everything the continuation
+  // depends on: the particles in their current (possibly re-sorted) order, the clock and time
   // step, the walls' positions and velocities and last forces, the neighbour list with the
   // positions at its build, the pair and wall contact histories and the wall candidate lists.
   // What follows from the scene alone (pair table, contact model, walls' bounds, gravity) comes

@@ -12,7 +12,6 @@
 // Granular Matter 18 (2016); MercuryDPM's SlidingFrictionInteraction.
 #include <cmath>
 
-#include "engine/contact/arithmetic.hpp"
 #include "engine/vec3.hpp"
 
 namespace wetdem {
@@ -33,53 +32,34 @@ struct MindlinTangential {
   // which spares a square root in the pair loop; larger turns take the exact form.
   static void rotate_into_plane(Vec3& h, const Vec3& n) {
     const double m2 = norm2(h);
-    if (!rotate_by_series<ScalarArithmetic>(h, n)) {
+    if (m2 == 0.0) return;
+    const double p = dot(h, n);
+    h -= p * n;
+    const double p2 = p * p;
+    if (p2 < 1e-6 * m2) {
+      const double q = p2 / m2;
+      h *= 1.0 + q * (0.5 + 0.375 * q);
+    } else {
       const double m2_new = norm2(h);
       if (m2_new > 0.0) h *= std::sqrt(m2 / m2_new);
     }
   }
 
-  // The series form alone; false (h left as h - (h.n) n) where the turn is too large for it.
-  template <class Arith>
-  static bool rotate_by_series(Vec3& h, const Vec3& n) {
-    const double m2 = norm2(h);
-    bool held = true;
-    if (m2 != 0.0) {
-      const double p = dot(h, n);
-      h -= p * n;
-      const double p2 = p * p;
-      held = p2 < 1e-6 * m2;
-      if (held) {
-        const double q = Arith::ratio(p2, m2);
-        h *= 1.0 + q * (0.5 + 0.375 * q);
-      }
-    }
-    return held;
-  }
-
   static double stiffness(const Params& p, double sqrt_r_xi) { return 8.0 * p.g_star * sqrt_r_xi; }
-
-  // Steps 2-4 on a spring f_el already in the tangent plane (in the arithmetic Arith,
-  // arithmetic.hpp): returns the force, leaves the spring after the step in f_el.
-  template <class Arith>
-  static Vec3 load(const Params& p, Vec3& f_el, const Vec3& v_t, double sqrt_r_xi, double fn_rep,
-                   double dt) {
-    f_el -= (stiffness(p, sqrt_r_xi) * dt) * v_t;
-    Vec3 f = f_el - (p.a_t * sqrt_r_xi) * v_t;
-    const double cap = p.mu_s * fn_rep;
-    const double f2 = norm2(f);
-    if (f2 > cap * cap) {
-      f *= Arith::over_root(cap, f2);
-      f_el = f;
-    }
-    return f;
-  }
 
   // sqrt_r_xi = sqrt(R* xi); fn_rep = |F_n^rep| (Hertz + damping, without the capillary pull).
   static Vec3 evaluate(const Params& p, History& h, const Vec3& n, const Vec3& v_t,
                        double sqrt_r_xi, double fn_rep, double dt) {
     rotate_into_plane(h.f_el, n);
-    return load<ScalarArithmetic>(p, h.f_el, v_t, sqrt_r_xi, fn_rep, dt);
+    h.f_el -= (stiffness(p, sqrt_r_xi) * dt) * v_t;
+    Vec3 f = h.f_el - (p.a_t * sqrt_r_xi) * v_t;
+    const double cap = p.mu_s * fn_rep;
+    const double f2 = norm2(f);
+    if (f2 > cap * cap) {
+      f *= cap / std::sqrt(f2);
+      h.f_el = f;
+    }
+    return f;
   }
 };
 

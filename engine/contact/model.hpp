@@ -9,7 +9,6 @@
 #include <cstdint>
 #include <variant>
 
-#include "engine/contact/arithmetic.hpp"
 #include "engine/contact/hertz.hpp"
 #include "engine/contact/mindlin.hpp"
 #include "engine/contact/rolling.hpp"
@@ -45,66 +44,41 @@ struct Contact {
   Vec3 f, n_x_ft, rolling_torque;
 };
 
-// Turns a spring into the tangent plane: exactly (the scalar arithmetic), or by the series alone,
-// flagging in redo a spring in use (on) that turned too far for it (the lanes).
-template <class Arith>
-inline void turn_spring(Vec3& h, const Vec3& n, bool on, std::int64_t& redo) {
-  if constexpr (!Arith::lanes) MindlinTangential::rotate_into_plane(h, n);
-  else if (!MindlinTangential::rotate_by_series<Arith>(h, n)) redo |= on;
-}
-
 // The laws of a touching pair or particle–wall contact: normal, tangential, rolling, and the
-// bridge pull F_max. ft and xr are the springs, updated in place. v_rel: velocity of i relative
-// to its partner at the contact point; w_rel: w_i - w_j (w_i against a wall). R* = R_i against a
-// wall.
-template <class Model, class Arith>
-inline Contact touching_laws(const PairParams& pp, Vec3& ft, Vec3& xr, const Vec3& nv,
-                             const Vec3& v_rel, const Vec3& w_rel, double xi, double r_star,
-                             double dt, std::int64_t& redo) {
+// bridge pull F_max (formed at contact). v_rel: velocity of i relative to its partner at the
+// contact point; w_rel: w_i - w_j (w_i against a wall). R* = R_i against a wall.
+template <class Model>
+inline Contact touching(const PairParams& pp, ContactHistory& h, const Vec3& nv, const Vec3& v_rel,
+                        const Vec3& w_rel, double xi, double r_star, double dt) {
   const double vn = dot(v_rel, nv);
   const Vec3 v_t = v_rel - vn * nv;
   const double sqrt_rxi = std::sqrt(r_star * xi);
   const double fn = HertzNormal::evaluate_at_radius(pp.e_star, pp.a_n, sqrt_rxi, xi, -vn);
-  turn_spring<Arith>(ft, nv, true, redo);
-  const Vec3 f_t = MindlinTangential::load<Arith>({pp.g_star, pp.a_t, pp.mu_s}, ft, v_t, sqrt_rxi,
-                                                  fn, dt);
+  MindlinTangential::History th{h.ft};
+  const Vec3 ft =
+      MindlinTangential::evaluate({pp.g_star, pp.a_t, pp.mu_s}, th, nv, v_t, sqrt_rxi, fn, dt);
+  h.ft = th.f_el;
+  h.touching = 1;
   double fn_total = fn;
   if constexpr (Model::capillary) {
-    if (pp.bridges()) fn_total -= WillettBridge::f_max(2.0 * r_star, pp.gamma_cos_theta);
+    if (pp.bridges()) {
+      h.bridge = 1;
+      fn_total -= WillettBridge::f_max(2.0 * r_star, pp.gamma_cos_theta);
+    }
   }
-  Contact c{fn_total * nv + f_t, cross(nv, f_t), Vec3{}};
+  Contact c{fn_total * nv + ft, cross(nv, ft), Vec3{}};
   if constexpr (Model::rolling) {
-    // One contact at a time skips the law where mu_r = 0; lanes evaluate it and keep it where
-    // mu_r > 0.
-    const bool on = pp.mu_r > 0;
-    if (Arith::lanes || on) {
+    if (pp.mu_r > 0) {
       const Vec3 v_r = RollingFriction::rolling_velocity(r_star, nv, w_rel);
-      Vec3 spring = xr;
-      turn_spring<Arith>(spring, nv, on, redo);
-      const Vec3 fr = RollingFriction::load<Arith>(
-          {pp.mu_r}, spring, v_r, MindlinTangential::stiffness({pp.g_star, 0, 0}, sqrt_rxi),
+      RollingFriction::History rh{h.xr};
+      const Vec3 fr = RollingFriction::evaluate(
+          {pp.mu_r}, rh, nv, v_r, MindlinTangential::stiffness({pp.g_star, 0, 0}, sqrt_rxi),
           pp.a_t * sqrt_rxi, fn, dt);
-      if (on) {
-        xr = spring;
-        c.rolling_torque = (2.0 * r_star) * cross(nv, fr);
-      }
+      h.xr = rh.xi_r;
+      c.rolling_torque = (2.0 * r_star) * cross(nv, fr);
     }
   }
   return c;
-}
-
-// A touching contact, one at a time: its laws, and the history's flags (touching; a bridge
-// forms at contact).
-template <class Model>
-inline Contact touching(const PairParams& pp, ContactHistory& h, const Vec3& nv, const Vec3& v_rel,
-                        const Vec3& w_rel, double xi, double r_star, double dt) {
-  h.touching = 1;
-  if constexpr (Model::capillary) {
-    if (pp.bridges()) h.bridge = 1;
-  }
-  std::int64_t redo = 0;  // never set by the scalar arithmetic
-  return touching_laws<Model, ScalarArithmetic>(pp, h.ft, h.xr, nv, v_rel, w_rel, xi, r_star, dt,
-                                                redo);
 }
 
 // A bridge across the gap s > 0 (R_eff = 2R*): its pull on i, or nothing once it has ruptured.

@@ -28,27 +28,18 @@ struct RollingFriction {
     return (-2.0 * r_star) * cross(n, w_rel);
   }
 
-  // Loads a spring xi_r already in the tangent plane (in the arithmetic Arith, arithmetic.hpp):
-  // returns F_r, leaves the spring after the step in xi_r.
-  template <class Arith>
-  static Vec3 load(const Params& p, Vec3& xi_r, const Vec3& v_r, double k_r, double eta_r,
-                   double fn_rep, double dt) {
-    xi_r += dt * v_r;
-    Vec3 f = Arith::a_x_minus_b_y(-k_r, xi_r, eta_r, v_r);
-    const double cap = p.mu_r * fn_rep;
-    const double f2 = norm2(f);
-    const bool slide = f2 > cap * cap;
-    if (slide) {
-      f *= Arith::over_root(cap, f2);
-      xi_r = (-1.0 / k_r) * (f + eta_r * v_r);
-    }
-    return f;
-  }
-
   static Vec3 evaluate(const Params& p, History& h, const Vec3& n, const Vec3& v_r, double k_r,
                        double eta_r, double fn_rep, double dt) {
     MindlinTangential::rotate_into_plane(h.xi_r, n);
-    return load<ScalarArithmetic>(p, h.xi_r, v_r, k_r, eta_r, fn_rep, dt);
+    h.xi_r += dt * v_r;
+    Vec3 f = (-k_r) * h.xi_r - eta_r * v_r;
+    const double cap = p.mu_r * fn_rep;
+    const double f2 = norm2(f);
+    if (f2 > cap * cap) {
+      f *= cap / std::sqrt(f2);
+      h.xi_r = (-1.0 / k_r) * (f + eta_r * v_r);
+    }
+    return f;
   }
 };
 
