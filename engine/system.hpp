@@ -125,21 +125,21 @@ class System {
   // Recomputes the forces at the current state (used at start; step() calls it itself).
   void compute_forces();
 
-  // Checkpoint and restart (engine/system_state.cpp). save_state() stores under `prefix` everything the continuation
-  // depends on: the particles in their current (possibly re-sorted) order, the clock and time
-  // step, the walls' positions and velocities and last forces, the neighbour list with the
-  // positions at its build, the pair and wall contact histories and the wall candidate lists.
-  // What follows from the scene alone (pair table, contact model, walls' bounds, gravity) comes
-  // from the constructing scene. A System constructed from the same Scene, given restore_state(),
-  // continues bit for bit as the saved one, on any number of threads (threaded steps sum each
-  // particle's forces in the one-thread order; only the wall-force sums over the threads'
-  // domains and the order of the recorded contacts follow the thread count, to round-off).
-  // saved_threads() tells the count the saved run used. restore_state() throws
-  // std::runtime_error, leaving the system unchanged, when the checkpoint is incomplete or of
-  // another scene: particle or wall count, particle ids, radii, masses, materials, fixedness,
-  // wall normals, skin or interaction range differ. (Other scene changes, such as a surface
-  // tension, are not visible here: the caller compares the scenes.) Recording of contact forces
-  // is the observers' business: its flag is not part of the state.
+  // Checkpoint and restart (engine/system_state.cpp). save_state() stores under `prefix` everything
+  // the continuation depends on: the particles in their current (possibly re-sorted) order, the
+  // clock and time step, the walls' positions and velocities and last forces, the neighbour list
+  // with the positions at its build, the pair and wall contact histories and the wall candidate
+  // lists. What follows from the scene alone (pair table, contact model, walls' bounds, gravity)
+  // comes from the constructing scene. A System constructed from the same Scene, given
+  // restore_state(), continues bit for bit as the saved one, on any number of threads (threaded
+  // steps sum each particle's forces in the one-thread order; only the wall-force sums over the
+  // threads' domains and the order of the recorded contacts follow the thread count, to round-off).
+  // saved_threads() tells the count the saved run used. restore_state() throws std::runtime_error,
+  // leaving the system unchanged, when the checkpoint is incomplete or of another scene: particle
+  // or wall count, particle ids, radii, masses, materials, fixedness, wall normals, skin or
+  // interaction range differ. (Other scene changes, such as a surface tension, are not visible
+  // here: the caller compares the scenes.) Recording of contact forces is the observers' business:
+  // its flag is not part of the state.
   void save_state(StateArchive& ar, const std::string& prefix = "system/") const;
   void restore_state(const StateArchive& ar, const std::string& prefix = "system/");
   static int saved_threads(const StateArchive& ar, const std::string& prefix = "system/");
@@ -201,8 +201,8 @@ class System {
   // each applies the force only to its own particle. During a step no thread touches another's
   // arrays: after the drift each writes its exported particles' state to `out`, and the others
   // copy their ghosts from there, so that no thread reads the cache lines another is writing.
-  // Each owned particle's force is summed in the same order as on one thread, so the trajectories do
-  // not depend on the thread count. Rebuilt from p_ at each neighbour-list rebuild.
+  // Each owned particle's force is summed in the same order as on one thread, so the trajectories
+  // do not depend on the thread count. Rebuilt from p_ at each neighbour-list rebuild.
   struct GhostSource {
     std::uint32_t local, domain, src;  // ghost's local index; its owner and its place in `out`
   };
