@@ -9,6 +9,7 @@
 
 #include "engine/box.hpp"
 #include "engine/contact/batch.hpp"
+#include "engine/contact/model.hpp"
 #include "engine/contact_record.hpp"
 #include "engine/material.hpp"
 #include "engine/neighbor.hpp"
@@ -18,14 +19,6 @@
 #include "engine/vec3.hpp"
 
 namespace wetdem {
-
-// History of one pair (or particle–wall) contact, parallel to the neighbour-list slots.
-struct ContactHistory {
-  Vec3 ft;                  // elastic tangential force F_t^el (MindlinTangential)
-  Vec3 xr;                  // rolling spring xi_r (RollingFriction)
-  std::uint8_t bridge = 0;  // liquid bridge present (WillettBridge)
-  std::uint8_t touching = 0;
-};
 
 // One contact's force on particle i and its branch (engine/contact_record.hpp), for the stress.
 using ContactForce = ContactRecord;
@@ -59,17 +52,6 @@ struct Energy {
   double gravity = 0;     // -m g.x, free particles
   double total() const { return kinetic + rotational + elastic + gravity; }
 };
-
-// Which optional laws the force loop carries; one instantiation per combination that a scene
-// can need. A scene without bridges runs a loop with no capillary code, one without rolling
-// friction a loop with no rolling code.
-template <bool Rolling, bool Capillary>
-struct ContactModel {
-  static constexpr bool rolling = Rolling;
-  static constexpr bool capillary = Capillary;
-};
-using AnyContactModel = std::variant<ContactModel<false, false>, ContactModel<true, false>,
-                                     ContactModel<false, true>, ContactModel<true, true>>;
 
 class System {
  public:
@@ -141,38 +123,35 @@ class System {
   // Recomputes the forces at the current state (used at start; step() calls it itself).
   void compute_forces();
 
-  // Checkpoint and restart. save_state() stores under `prefix` everything the continuation
-  // depends on: the particles in their current (possibly re-sorted) order, the clock and time
-  // step, the walls' positions and velocities and last forces, the neighbour list with the
-  // positions at its build, the pair and wall contact histories and the wall candidate lists.
-  // What follows from the scene alone (pair table, contact model, walls' bounds, gravity) comes
-  // from the constructing scene. A System constructed from the same Scene, given restore_state(),
-  // continues bit for bit as the saved one, on any number of threads (threaded steps sum each
-  // particle's forces in the one-thread order; only the wall-force sums over the threads'
-  // domains and the order of the recorded contacts follow the thread count, to round-off).
-  // saved_threads() tells the count the saved run used. restore_state() throws
-  // std::runtime_error, leaving the system unchanged, when the checkpoint is incomplete or of
-  // another scene: particle or wall count, particle ids, radii, masses, materials, fixedness,
-  // wall normals, skin or interaction range differ. (Other scene changes, such as a surface
-  // tension, are not visible here: the caller compares the scenes.) Recording of contact forces
-  // is the observers' business: its flag is not part of the state.
+  // Checkpoint and restart (engine/system_state.cpp). save_state() stores under `prefix` everything
+  // the continuation depends on: the particles in their current (possibly re-sorted) order, the
+  // clock and time step, the walls' positions and velocities and last forces, the neighbour list
+  // with the positions at its build, the pair and wall contact histories and the wall candidate
+  // lists. What follows from the scene alone (pair table, contact model, walls' bounds, gravity)
+  // comes from the constructing scene. A System constructed from the same Scene, given
+  // restore_state(), continues bit for bit as the saved one, on any number of threads (threaded
+  // steps sum each particle's forces in the one-thread order; only the wall-force sums over the
+  // threads' domains and the order of the recorded contacts follow the thread count, to round-off).
+  // saved_threads() tells the count the saved run used. restore_state() throws std::runtime_error,
+  // leaving the system unchanged, when the checkpoint is incomplete or of another scene: particle
+  // or wall count, particle ids, radii, masses, materials, fixedness, wall normals, skin or
+  // interaction range differ. (Other scene changes, such as a surface tension, are not visible
+  // here: the caller compares the scenes.) Recording of contact forces is the observers' business:
+  // its flag is not part of the state.
   void save_state(StateArchive& ar, const std::string& prefix = "system/") const;
   void restore_state(const StateArchive& ar, const std::string& prefix = "system/");
   static int saved_threads(const StateArchive& ar, const std::string& prefix = "system/");
 
  private:
-  struct LoopArrays;
   // The forces at the current state on one thread; with `kick`, it ends with the second
   // half-kick (the velocity Verlet step's last part).
   template <class Model>
   void force_loop(bool kick);
-  // A step on more than one thread: each thread steps its own domain (below).
+  // A step on more than one thread: each thread steps its own domain (below;
+  // engine/system_domains.cpp).
   void step_domains();
   template <class Model>
   void force_loop_domains();
-  template <class Model>
-  void forces(const LoopArrays& a, ContactBatch& batch, std::vector<ContactForce>* records,
-              Vec3* wall_sums) const;
   void split_domains();
   void gather_domains();
   // A threaded run keeps its state in the domains between rebuilds; this brings p_, hist_,
@@ -204,9 +183,7 @@ class System {
   NeighborList nlist_;
   std::vector<ContactHistory> hist_;       // parallel to nlist_.partner
   std::vector<std::uint8_t> active_;       // parallel to hist_: touching or bridged
-  struct Packed {
-    double x, y, z, r;
-  };
+  using Packed = PackedParticle;
   std::vector<Packed> pos_;  // positions and radii together, as the pair loop reads them
   std::vector<std::vector<std::uint32_t>> wall_candidates_;  // per wall, rebuilt with the list
   std::vector<ContactHistory> wall_hist_;  // [w * N + i]
@@ -221,10 +198,9 @@ class System {
   // evaluated by both, from identical copies of its inputs, so both keep identical histories;
   // each applies the force only to its own particle. During a step no thread touches another's
   // arrays: after the drift each writes its exported particles' state to `out`, and the others
-  // copy their ghosts from there (reading the owner's working arrays instead made their cache
-  // lines travel between the cores every step, and cost 10 % of the step). Each
-  // owned particle's force is summed in the same order as on one thread, so the trajectories do
-  // not depend on the thread count. Rebuilt from p_ at each neighbour-list rebuild.
+  // copy their ghosts from there, so that no thread reads the cache lines another is writing.
+  // Each owned particle's force is summed in the same order as on one thread, so the trajectories
+  // do not depend on the thread count. Rebuilt from p_ at each neighbour-list rebuild.
   struct GhostSource {
     std::uint32_t local, domain, src;  // ghost's local index; its owner and its place in `out`
   };

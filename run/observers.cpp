@@ -10,6 +10,8 @@
 #include <stdexcept>
 #include <utility>
 
+#include "engine/contact/willett.hpp"
+
 namespace fs = std::filesystem;
 
 namespace wetdem {
@@ -163,12 +165,12 @@ void FieldsObserver::restore_state(const StateArchive& ar) {
 }
 
 void FieldsObserver::write(RunRecord& record, const System&) const {
-  // The bed material's F_max = pi <d> gamma cos(theta), for the local Bond number
-  // Bo_loc = F_max / (p <d>^2).
+  // The bed material's F_max = pi <d> gamma cos(theta) (the law's, at R_eff = <d>/2), for the
+  // local Bond number Bo_loc = F_max / (p <d>^2).
   const int bed = scene_.cell ? scene_.cell->material
                               : (scene_.particles.empty() ? 0 : scene_.particles.front().material);
   const Material& m = scene_.materials[static_cast<std::size_t>(bed)];
-  const double f_max = std::numbers::pi * d_mean_ * m.surface_tension * std::cos(m.contact_angle);
+  const double f_max = WillettBridge::f_max(0.5 * d_mean_, m.surface_tension, m.contact_angle);
   for (std::size_t k = 0; k < windows_.size(); ++k) {
     const auto& w = windows_[k];
     const FieldGrid& g = w.acc.grid();
