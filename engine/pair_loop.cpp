@@ -12,7 +12,7 @@ namespace {
 // The reference: one contact at a time, each law evaluated where the pair is met.
 template <class Model>
 void pairs_reference(const PairLoop& c, std::size_t begin, std::size_t end, Vec3* __restrict F,
-                     Vec3* __restrict T, std::vector<ContactForce>* records_on) {
+                     Vec3* __restrict T, std::vector<ContactRecord>* records_on) {
   const LoopArrays& a = c.a;
   const Vec3* x = a.x;
   const Vec3* v = a.v;
@@ -33,7 +33,7 @@ void pairs_reference(const PairLoop& c, std::size_t begin, std::size_t end, Vec3
   const Box box = c.box;
   (void)r;
   for (std::size_t i = begin; i < end; ++i) {
-    std::vector<ContactForce>* rec = i >= own_lo ? records_on : nullptr;
+    std::vector<ContactRecord>* rec = i >= own_lo ? records_on : nullptr;
     const PackedParticle pi = pos[i];
     const double ri = pi.r;
     const int mi = mat[i];
@@ -93,7 +93,7 @@ void pairs_reference(const PairLoop& c, std::size_t begin, std::size_t end, Vec3
 // sums are formed in the same order.
 template <class Model>
 void pairs_batched(const PairLoop& c, std::size_t begin, std::size_t end, Vec3* __restrict F,
-                   Vec3* __restrict T, std::vector<ContactForce>* rec, ContactBatch& b) {
+                   Vec3* __restrict T, std::vector<ContactRecord>* rec, ContactBatch& b) {
   const LoopArrays& a = c.a;
   const Vec3* x = a.x;
   const Vec3* v = a.v;
@@ -280,7 +280,7 @@ void pairs_batched(const PairLoop& c, std::size_t begin, std::size_t end, Vec3* 
 // particles of [begin, end) that can reach each wall.
 template <class Model>
 void walls(const PairLoop& c, std::size_t begin, std::size_t end, Vec3* __restrict F,
-           Vec3* __restrict T, Vec3* __restrict WF, std::vector<ContactForce>* rec) {
+           Vec3* __restrict T, Vec3* __restrict WF, std::vector<ContactRecord>* rec) {
   const LoopArrays& a = c.a;
   const Vec3* x = a.x;
   const Vec3* v = a.v;
@@ -355,7 +355,7 @@ void walls(const PairLoop& c, std::size_t begin, std::size_t end, Vec3* __restri
 }  // namespace
 
 template <class Model>
-void contact_loop(const PairLoop& c, ContactBatch& batch, std::vector<ContactForce>* records,
+void contact_loop(const PairLoop& c, ContactBatch& batch, std::vector<ContactRecord>* records,
                     Vec3* wall_sums) {
   const LoopArrays& a = c.a;
   std::fill(a.F, a.F + a.rows, Vec3{});
@@ -367,7 +367,7 @@ void contact_loop(const PairLoop& c, ContactBatch& batch, std::vector<ContactFor
 
 #define WETDEM_CONTACT_FORCES(R, C)                                                          \
   template void contact_loop<ContactModel<R, C>>(const PairLoop&, ContactBatch&,           \
-                                                   std::vector<ContactForce>*, Vec3*);
+                                                   std::vector<ContactRecord>*, Vec3*);
 WETDEM_CONTACT_FORCES(false, false)
 WETDEM_CONTACT_FORCES(true, false)
 WETDEM_CONTACT_FORCES(false, true)

@@ -43,7 +43,7 @@ struct PairLoop {
 // particles' forces on the walls are added to wall_sums, and with records every contact's force
 // and branch is listed (rows from own_lo). Instantiated for the four ContactModels.
 template <class Model>
-void contact_loop(const PairLoop& c, ContactBatch& batch, std::vector<ContactForce>* records,
+void contact_loop(const PairLoop& c, ContactBatch& batch, std::vector<ContactRecord>* records,
                     Vec3* wall_sums);
 
 }  // namespace wetdem

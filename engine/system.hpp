@@ -20,9 +20,6 @@
 
 namespace wetdem {
 
-// One contact's force on particle i and its branch (engine/contact_record.hpp), for the stress.
-using ContactForce = ContactRecord;
-
 struct Wall {
   Vec3 point, normal, velocity;
   std::vector<PairParams> params;  // indexed by particle material
@@ -106,7 +103,7 @@ class System {
   // While on, each force computation lists every contact's force and branch (touching pairs,
   // bridges across a gap, walls) in contact_forces(), in a fixed order. Off between samples.
   void set_record_contacts(bool on) { record_ = on; }
-  const std::vector<ContactForce>& contact_forces() const { return records_; }
+  const std::vector<ContactRecord>& contact_forces() const { return records_; }
   // The scalar pair loop, one contact at a time: the reference the batched loop (the default,
   // engine/contact/batch.hpp) is tested against. Both give the same forces to round-off.
   void set_reference_kernel(bool on) { reference_kernel_ = on; }
@@ -223,7 +220,7 @@ class System {
     std::vector<std::vector<std::uint32_t>> wall_candidates;  // local indices, owned only
     std::vector<ContactHistory> wall_hist;                    // [w * (end - begin) + l - lo]
     std::vector<Vec3> wf;
-    std::vector<ContactForce> records;
+    std::vector<ContactRecord> records;
     ContactBatch batch;
   };
   std::vector<Domain> domains_;
@@ -231,7 +228,7 @@ class System {
   bool synced_ = true;         // p_, hist_, active_, wall_hist_ equal the domains' state
   bool kick_pending_ = false;  // the domains' last forces still lack gravity and the half-kick
   double pending_h_ = 0;       // of that step: dt / 2
-  std::vector<ContactForce> records_;
+  std::vector<ContactRecord> records_;
 };
 
 }  // namespace wetdem
