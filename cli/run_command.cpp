@@ -208,7 +208,7 @@ CLI::App* add_run_command(CLI::App& app, RunOptions& o) {
   CLI::App* run = app.add_subcommand("run", "Run one scene and write DIR/run.h5");
   run->footer(
       "The scene is checked completely before anything runs: on bad input (an unknown key, a "
-      "value out of range, a time step above the stability bound, a bad --set) wetdem prints one "
+      "value out of range, a time step above the limit t_c,min/10, a bad --set) wetdem prints one "
       "line 'file:line:column: key: what was expected' and exits with 2 without creating DIR.\n"
       "Exit codes: 0 done, 1 runtime error (no run.h5 written), 2 bad input, 130 interrupted (a checkpoint is written first unless --checkpoint-every 0), 75 storage fault (no space left, I/O error: nothing replaced, the last good checkpoint kept; --resume continues).");
   run->add_option("scene", o.scene,

@@ -51,6 +51,7 @@ HealthGuard::HealthGuard(const Scene& scene, const System& sys, double dt,
     : scene_(scene), dt_(dt) {
   const TimestepBound tb = stability_bound(scene, phase_speed);
   bound_ = tb.bound;
+  limit_ = tb.limit;
   t_c_ = tb.t_c_min;
   // The scene's sources of speed: what the time-step bound uses (free fall over the scene, the
   // walls, the initial velocities, or the phase's speed) and the bridges.
@@ -76,13 +77,13 @@ HealthGuard::HealthGuard(const Scene& scene, const System& sys, double dt,
 }
 
 std::string HealthGuard::cause() const {
-  if (dt_ > bound_)
-    return fmt::format("the time step {:.3g} s is above the stability bound {:.3g} s (t_c,min/{:g})", dt_,
-                       bound_, kStepsPerCollision);
+  if (dt_ > limit_)
+    return fmt::format("the time step {:.3g} s is above the time-step limit {:.3g} s (t_c,min/{:g})",
+                       dt_, limit_, kMinStepsPerCollision);
   return fmt::format(
-      "likely cause: a time step too large for these contacts ({:.3g} s; bound {:.3g} s = t_c,min/{:g}), "
-      "or particles inserted overlapping",
-      dt_, bound_, kStepsPerCollision);
+      "likely cause: a time step too large for these contacts ({:.3g} s = t_c,min/{:.3g}; the default "
+      "is {:.3g} s = t_c,min/{:g}), or particles inserted overlapping",
+      dt_, t_c_ / dt_, bound_, kStepsPerCollision);
 }
 
 std::optional<std::string> HealthGuard::check(const System& sys) {

@@ -46,7 +46,7 @@ class HealthGuard {
   std::string cause() const;
 
   const Scene& scene_;
-  double dt_, bound_, t_c_;
+  double dt_, bound_, limit_, t_c_;
   double speed_limit_ = 0;
   bool energy_check_ = false;
   double energy_scale_ = 0;

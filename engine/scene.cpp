@@ -92,6 +92,7 @@ TimestepBound stability_bound(const Scene& s, std::optional<double> speed) {
   }
   b.t_c_min = t_c;
   b.bound = t_c / kStepsPerCollision;
+  b.limit = t_c / kMinStepsPerCollision;
   return b;
 }
 

@@ -162,14 +162,18 @@ inline bool ids_are_dense(std::int64_t lo, std::int64_t hi, std::size_t n) {
   return static_cast<std::uint64_t>(hi) - static_cast<std::uint64_t>(lo) <= 4 * n + 1024;
 }
 
-// The time-step bound of a scene (PHYSICS.md §4): t_c,min / 50, with t_c the elastic Hertz
-// collision time of the smallest (stiffest, lightest) pair at the scene's characteristic speed.
+// The time steps of a scene (PHYSICS.md §4), from t_c,min, the elastic Hertz collision time of the
+// smallest (stiffest, lightest) pair at the scene's characteristic speed: the default t_c,min / 50
+// (an accuracy choice: bench/README.md, "Run time against error") and the limit t_c,min / 10, well
+// inside the velocity-Verlet stability limit of about t_c / 1.56 (tests/stress/test_stability.cpp).
 struct TimestepBound {
   double t_c_min = 0;
-  double bound = 0;
+  double bound = 0;  // the default step, t_c,min / kStepsPerCollision
+  double limit = 0;  // the largest step a scene may set, t_c,min / kMinStepsPerCollision
   double speed = 0;  // the characteristic impact speed used
 };
 inline constexpr double kStepsPerCollision = 50.0;
+inline constexpr double kMinStepsPerCollision = 10.0;
 inline constexpr std::size_t kSortMinParticles = 1024;
 // With `speed`, the bound at that impact speed instead of the scene's own estimate (the shear
 // phase of a cell runs at the wall speed once the bed has settled).

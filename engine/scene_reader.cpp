@@ -32,8 +32,8 @@ using namespace input;
 // The schema: the one list of keys that both the reader and --set check against.
 const Keys kTopKeys{"simulation", "domain", "material", "pair", "particle", "wall", "output", "cell"};
 const std::map<std::string_view, Keys> kTableKeys{
-    {"simulation", {"dt", "duration", "gravity", "periodic", "skin", "seed", "sort",
-                    "stop_when_stationary"}},
+    {"simulation", {"dt", "steps_per_collision", "duration", "gravity", "periodic", "skin", "seed",
+                    "sort", "stop_when_stationary"}},
     {"simulation.stop_when_stationary", {"window", "tolerance"}},
     {"domain", {"min", "max"}},
     {"material",
@@ -54,7 +54,7 @@ const std::map<std::string_view, Keys> kTableKeys{
       "material", "walls", "seed", "deposition"}},
     // until_kinetic_energy: removed (refused with a message naming its replacements).
     {"cell.deposition", {"max_duration", "until_rms_speed", "until_height_drift", "dt",
-                         "until_kinetic_energy"}},
+                         "steps_per_collision", "until_kinetic_energy"}},
     {"output.trace", {"particle", "every"}},
 };
 
@@ -67,6 +67,7 @@ CapillaryForm capillary_form(const Reader& r, std::string_view key) {
 }
 
 constexpr Range kContactAngleDeg{0, 90, true, false};
+constexpr Range kStepsPerCollisionRange{kMinStepsPerCollision, kInf, true, true};
 double radians(double deg) { return deg * std::numbers::pi / 180.0; }
 
 // Rounded down to 3 significant digits, so that the suggested dt passes the check.
@@ -284,9 +285,10 @@ class SceneReader {
                                    location(root_.source(), file_)));
     const Reader sim = this->sim();
     cell_t_ = table_of(top_, "cell");
-    // A cell's time steps default to its stability bounds, known once the cell is generated.
-    dt_given_ = sim.maybe_number("dt", kPositive);
-    if (!cell_t_) s.dt = sim.require(dt_given_, "dt");
+    // A cell's time steps default to t_c,min / 50 of each phase, known once the cell is generated;
+    // a scene without a cell gives its step (as dt or as steps_per_collision).
+    shear_step_ = step_input(sim);
+    if (!cell_t_ && !shear_step_.per_collision) s.dt = sim.require(shear_step_.dt, "dt");
     s.duration = sim.number("duration", kPositive);
     s.gravity = sim.vec3("gravity", s.gravity);
     sim.triple("periodic", "booleans", [&](int k, const toml::node& e, const std::string& name) {
@@ -537,8 +539,7 @@ class SceneReader {
                "cell.deposition.until_height_drift (in d_p/s)");
       c.until_rms_speed = d.number("until_rms_speed", c.until_rms_speed, kPositive);
       c.until_height_drift = d.number("until_height_drift", c.until_height_drift, kPositive);
-      deposition_dt_ = d.maybe_number("dt", kPositive);
-      deposition_dt_node_ = d.node("dt");
+      deposition_step_ = step_input(d);
     }
     check_cell_size(r, c, limits_);
     const CellLayout layout = build_cell(c);
@@ -765,56 +766,57 @@ class SceneReader {
     }
   }
 
-  // The time steps: a cell's default to the stability bounds of deposition and shear; every dt is
-  // checked against its bound and the step count.
+  // The time steps: each phase's given dt, t_c,min / steps_per_collision, or the default
+  // t_c,min / 50 (a cell: of deposition and of shear), checked against the limit t_c,min / 10 and
+  // the step count.
   void time_steps() {
     Scene& s = s_;
     const Reader sim = this->sim();
-    // dt_node: where dt was given, or null for the bound's default; the keys name the phase's dt
-    // and duration in r.
-    auto check = [&](const Reader& r, const toml::node* dt_node, std::string_view dt_key,
-                     std::string_view duration_key, double duration, double dt,
-                     const TimestepBound& bound) {
-      const toml::node& n = dt_node ? *dt_node : r.table();
+    // prefix: the path of the phase's keys in r ("" or "deposition."); the error names the key
+    // given, or the duration's key.
+    auto resolve = [&](const Reader& r, const StepInput& in, std::string_view prefix,
+                       std::string_view duration_key, double duration,
+                       const TimestepBound& b) -> double {
+      const toml::node& n = in.node ? *in.node : r.table();
+      const std::string key = fmt::format("{}{}", prefix, in.key);
       // Values far outside any physical range (a speed of 1e300 m/s, a modulus of 1e300 Pa) leave
       // no time step that resolves a collision.
-      if (!(bound.bound > 0) || !std::isfinite(bound.bound))
-        r.fail(n, dt_key,
-               fmt::format("no stable time step: the stability bound is {:.3g} s (t_c,min/{:g} at "
+      if (!(b.limit > 0) || !std::isfinite(b.limit))
+        r.fail(n, key,
+               fmt::format("no stable time step: the time-step limit is {:.3g} s (t_c,min/{:g} at "
                            "{:.3g} m/s); a size, density, modulus or speed is out of range",
-                           bound.bound, kStepsPerCollision, bound.speed));
+                           b.limit, kMinStepsPerCollision, b.speed));
+      const double dt = in.dt ? *in.dt : b.t_c_min / in.per_collision.value_or(kStepsPerCollision);
       if (!(duration / dt < kMaxSteps))
-        r.fail(dt_node || !r.node(duration_key) ? n : *r.node(duration_key),
-               dt_node ? dt_key : duration_key,
+        r.fail(in.node || !r.node(duration_key) ? n : *r.node(duration_key),
+               in.node ? key : std::string(duration_key),
                fmt::format("expected at most {:g} steps, got {} s / {:.6g} s = {:.3g} steps", kMaxSteps,
                            duration, dt, duration / dt));
-      if (dt > bound.bound)
-        r.fail(n, dt_key,
-               fmt::format("{} s is above the stability bound {:.3g} s (t_c,min/{:g} at {:.3g} m/s); "
-                           "use dt <= {:.3g}",
-                           dt, bound.bound, kStepsPerCollision, bound.speed, floor_3(bound.bound)));
+      if (dt > b.limit)
+        r.fail(n, key,
+               fmt::format("{} s is above the time-step limit {:.3g} s (t_c,min/{:g} at {:.3g} m/s; "
+                           "the default is t_c,min/{:g} = {:.3g} s); use dt <= {:.3g}",
+                           dt, b.limit, kMinStepsPerCollision, b.speed, kStepsPerCollision, b.bound,
+                           floor_3(b.limit)));
+      return dt;
     };
     if (s.cell) {
       // Deposition: impacts at the free-fall speed from the insertion height; shear: the bed has
       // settled and collisions happen at the wall speed.
       const TimestepBound pour = stability_bound(s);
       const TimestepBound shear = stability_bound(s, s.cell->v_shear);
-      s.dt = dt_given_.value_or(shear.bound);
-      check(sim, sim.node("dt"), "dt", "duration", s.duration, s.dt, shear);
-      s.cell->deposition_dt = deposition_dt_.value_or(pour.bound);
+      s.dt = resolve(sim, shear_step_, "", "duration", s.duration, shear);
       const toml::table* dep_t = (*cell_t_)["deposition"].as_table();
-      if (dep_t) {
-        const Reader d = sub(*dep_t, "cell.deposition", false);
-        check(d, deposition_dt_node_, "dt", "max_duration", s.cell->deposition_max_duration,
-              s.cell->deposition_dt, pour);
-      } else {
-        check(sub(*cell_t_, "cell", false), nullptr, "deposition.dt", "deposition.max_duration",
-              s.cell->deposition_max_duration,
-              s.cell->deposition_dt, pour);
-      }
+      if (dep_t)
+        s.cell->deposition_dt = resolve(sub(*dep_t, "cell.deposition", false), deposition_step_, "",
+                                        "max_duration", s.cell->deposition_max_duration, pour);
+      else
+        s.cell->deposition_dt = resolve(sub(*cell_t_, "cell", false), deposition_step_,
+                                        "deposition.", "deposition.max_duration",
+                                        s.cell->deposition_max_duration, pour);
       return;
     }
-    check(sim, sim.node("dt"), "dt", "duration", s.duration, s.dt, stability_bound(s));
+    s.dt = resolve(sim, shear_step_, "", "duration", s.duration, stability_bound(s));
   }
 
   const toml::table& root_;
@@ -824,14 +826,31 @@ class SceneReader {
   Scene s_;
   const toml::table* sim_t_ = nullptr;
   const toml::table* cell_t_ = nullptr;
-  std::optional<double> dt_given_;
+  // A phase's time step as the scene gives it: dt in s, or steps_per_collision (dt = t_c,min / N);
+  // neither: the default t_c,min / kStepsPerCollision.
+  struct StepInput {
+    std::optional<double> dt, per_collision;
+    const toml::node* node = nullptr;  // where it was given
+    std::string_view key;              // which of the two
+  };
+  static StepInput step_input(const Reader& r) {
+    StepInput in;
+    in.dt = r.maybe_number("dt", kPositive);
+    in.per_collision = r.maybe_number("steps_per_collision", kStepsPerCollisionRange);
+    if (in.dt && in.per_collision)
+      r.fail(*r.node("steps_per_collision"), "steps_per_collision",
+             "give the time step as dt or as steps_per_collision, not both");
+    in.key = in.per_collision ? "steps_per_collision" : "dt";
+    in.node = r.node(in.key);
+    return in;
+  }
+  StepInput shear_step_;
   std::map<std::string, std::pair<int, const toml::node*>> material_at_;  // name -> (index, name node)
   std::vector<std::string> material_names_;
   std::vector<MaterialInput> inputs_;
   std::map<std::int64_t, const toml::node*> particle_at_;  // id -> id node
   std::vector<std::string> particle_ids_;
-  std::optional<double> deposition_dt_;
-  const toml::node* deposition_dt_node_ = nullptr;
+  StepInput deposition_step_;
 };
 
 Scene build(const toml::table& root, const std::string& file, const SceneLimits& limits) {

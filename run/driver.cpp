@@ -343,7 +343,8 @@ void Driver::write(RunRecord& record, long steps_done, double wall, double psps)
     record.write_cell({n_particles_, scene_.glued_a.size() + scene_.glued_b.size(), c.v_shear,
                        scene_.domain_max.x, scene_.domain_max.y});
   }
-  RunRecord::Derived derived{bound.bound, bound.t_c_min, bound.speed, scene_.dt, setup_.n_steps, {}};
+  RunRecord::Derived derived{bound.bound, bound.limit, bound.t_c_min, bound.speed, scene_.dt,
+                              setup_.n_steps, {}};
   for (const auto& m : scene_.materials) derived.damping_an.emplace_back(m.name, m.damping_an);
   record.write_derived(derived);
   record.write_stats({steps_done, sys_.time(), wall, psps, n_particles_});

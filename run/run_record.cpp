@@ -89,6 +89,8 @@ void RunRecord::write_derived(const Derived& d) {
   f.set_attribute(kDerived, "t_c_min", d.t_c_min);
   f.set_attribute(kDerived, "characteristic_speed", d.characteristic_speed);
   f.set_attribute(kDerived, "dt", d.dt);
+  f.set_attribute(kDerived, "dt_limit", d.dt_limit);
+  f.set_attribute(kDerived, "steps_per_collision", d.dt > 0 ? d.t_c_min / d.dt : 0.0);
   f.set_attribute(kDerived, "steps", static_cast<std::int64_t>(d.steps));
   for (const auto& [name, value] : d.damping_an) f.set_attribute(kDerived, "damping_an." + name, value);
 }
@@ -217,6 +219,10 @@ RunRecord::Scalars RunRecord::scalars() const {
   s.stationary_stop = attribute(kStationarity, "stopped");
   s.stationary_time = attribute(kStationarity, "time");
   s.v_shear = attribute(kCell, "v_shear");
+  s.dt = attribute(kDerived, "dt");
+  s.steps_per_collision = attribute(kDerived, "steps_per_collision");
+  if (!s.steps_per_collision && s.dt)  // written before the attribute was
+    if (const auto t_c = attribute(kDerived, "t_c_min")) s.steps_per_collision = *t_c / *s.dt;
   return s;
 }
 

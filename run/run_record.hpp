@@ -6,15 +6,16 @@
 // checksum, commit, the generic readers behind `wetdem export`) is db/run_file.hpp.
 //
 //   /scene/text        the scene as run (TOML, --set overrides applied)
-//   /scene/derived     attributes: stability_bound, t_c_min, characteristic_speed, dt, steps,
-//                      damping_an.<material>
+//   /scene/derived     attributes: stability_bound (the default step t_c_min/50), dt_limit
+//                      (t_c_min/10), t_c_min, characteristic_speed, dt, steps_per_collision
+//                      (t_c_min/dt), steps, damping_an.<material>
 //   /provenance        attributes: wetdem_version, git_commit, seed, run_id, threads, host,
 //                      start_time, attempts (> 1: resumed from checkpoints), end_time,
 //                      scene_file, command_line
 //   /stats             attributes: steps_run, simulated_shear_time, wall_seconds,
 //                      particle_steps_per_second, particles (mobile ones)
-//   /deposition        (a cell) attributes: dt, stability_bound, duration, steps, settled,
-//                      rms_speed (sqrt(g d_p)), height_drift (d_p/s), until_rms_speed,
+//   /deposition        (a cell) attributes: dt, stability_bound (t_c,min/50), duration, steps,
+//                      settled, rms_speed (sqrt(g d_p)), height_drift (d_p/s), until_rms_speed,
 //                      until_height_drift, kinetic_energy_per_particle, wall_seconds
 //   /cell              (a cell) attributes: mobile_particles, glued_particles, v_shear, length_x,
 //                      length_y
@@ -73,7 +74,9 @@ class RunRecord {
     double v_shear = 0, length_x = 0, length_y = 0;
   };
   struct Derived {
-    double stability_bound = 0, t_c_min = 0, characteristic_speed = 0, dt = 0;
+    // stability_bound: the default step t_c,min/50 (the attribute keeps its old name); dt_limit:
+    // t_c,min/10, the largest a scene may set.
+    double stability_bound = 0, dt_limit = 0, t_c_min = 0, characteristic_speed = 0, dt = 0;
     long steps = 0;
     std::vector<std::pair<std::string, double>> damping_an;  // material name, value
   };
@@ -129,7 +132,7 @@ class RunRecord {
   struct Scalars {
     std::optional<double> shear_time, steps_run, wall_seconds, particle_steps_per_second,
         particles, deposition_time, deposition_settled, deposition_wall_seconds, stationary_stop,
-        stationary_time, v_shear;
+        stationary_time, v_shear, dt, steps_per_collision;
   };
   Scalars scalars() const;
 

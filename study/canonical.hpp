@@ -2,7 +2,7 @@
 // The canonical form of a resolved scene and the run id derived from it.
 //
 // canonical_scene() writes every physics- and output-relevant field of a Scene, after resolution
-// (defaults filled in, A_n solved, the time steps from the stability bounds), as
+// (defaults filled in, A_n solved, the time steps resolved: t_c,min/50 by default), as
 // "key = value" lines in a fixed order. Two scenes with the same canonical text run the same
 // physics and write the same outputs, however their files were written (comments, key order,
 // integers for floats, --set overrides, restitution instead of damping_an giving the same A_n).

@@ -34,6 +34,8 @@ std::map<std::string, double> read_run_results(const std::string& file) {
   copy(s.deposition_settled, "deposition_settled");
   copy(s.stationary_stop, "stationary_stop");
   copy(s.stationary_time, "stationary_time");
+  copy(s.dt, "dt");
+  copy(s.steps_per_collision, "steps_per_collision");  // t_c,min / dt of the shear
 
   if (const auto series = rec.series()) {
     const std::size_t cols = series->cols;

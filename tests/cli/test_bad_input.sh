@@ -226,10 +226,10 @@ max = [1e-3, 1, 1]
 
 [[material]]" "wetdem: v.toml:8:7: domain.max: expected a periodic length along x of more than twice the interaction range, 2 (2 R_max + s_c + skin) = 0.0022 m, got 0.001 m" \
   --set "simulation.periodic=[true, false, false]"
-scene "~scene: dt above the stability bound" drop.toml "dt = 1e-6" "dt = 1e-3" \
-  "wetdem: v.toml:2:6: simulation.dt: 0.001 s is above the stability bound [0-9].[0-9][0-9]e-06 s (t_c,min/50 at 0.2 m/s); use dt <= [0-9].[0-9][0-9]e-06"
-scene "~scene: deposition dt above its bound" cell.toml "max_duration = 0.001" "max_duration = 0.001
-dt = 1e-4" "wetdem: v.toml:21:6: cell.deposition.dt: 0.0001 s is above the stability bound 1.[0-9]*e-06 s (t_c,min/50 at 0.[0-9]* m/s); use dt <= 1.[0-9]*e-06"
+scene "~scene: dt above the time-step limit" drop.toml "dt = 1e-6" "dt = 1e-3" \
+  "wetdem: v.toml:2:6: simulation.dt: 0.001 s is above the time-step limit [0-9.]*e-0[56] s (t_c,min/10 at 0.2 m/s; the default is t_c,min/50 = [0-9.]*e-06 s); use dt <= [0-9.]*e-0[56]"
+scene "~scene: deposition dt above its limit" cell.toml "max_duration = 0.001" "max_duration = 0.001
+dt = 1e-4" "wetdem: v.toml:21:6: cell.deposition.dt: 0.0001 s is above the time-step limit [0-9.]*e-06 s (t_c,min/10 at 0.[0-9]* m/s; the default is t_c,min/50 = 1.[0-9]*e-06 s); use dt <= [0-9.]*e-06"
 removed="removed: a threshold in joules depends on the material; use cell.deposition.until_rms_speed (in sqrt(g d_p)) and cell.deposition.until_height_drift (in d_p/s)"
 scene "scene: the removed kinetic-energy criterion" cell.toml "max_duration = 0.001" "max_duration = 0.001
 until_kinetic_energy = 1e-9" "wetdem: v.toml:21:24: cell.deposition.until_kinetic_energy: $removed"
@@ -237,7 +237,7 @@ scene "scene: --set of the removed kinetic-energy criterion" cell.toml "" "" \
   "wetdem: --set cell.deposition.until_kinetic_energy=1e-9: cell.deposition.until_kinetic_energy: $removed" \
   --set cell.deposition.until_kinetic_energy=1e-9
 scene "scene: no stable time step" cell.toml "v_shear = 0.016" "v_shear = 1e300" \
-  "wetdem: v.toml:1:1: simulation.dt: no stable time step: the stability bound is 0 s (t_c,min/50 at 1e+300 m/s); a size, density, modulus or speed is out of range"
+  "wetdem: v.toml:1:1: simulation.dt: no stable time step: the time-step limit is 0 s (t_c,min/10 at 1e+300 m/s); a size, density, modulus or speed is out of range"
 scene "scene: too many steps" drop.toml "duration = 0.001" "duration = 1e300" \
   "wetdem: v.toml:2:6: simulation.dt: expected at most 9e+15 steps, got 1e+300 s / 1e-06 s = 1e+306 steps"
 scene "scene: unknown material" drop.toml 'material = "glass"
@@ -368,7 +368,7 @@ set = ["simulation.durtion=2"]' \
   "wetdem: s.toml:4:8: study.set[0]: --set simulation.durtion=2: unknown key 'durtion' in [simulation] (did you mean 'duration'?)"
 study "study: a run that does not resolve" "rho_p = [2000]" "rho_p = [2000]
 v_shear = [1e300]" \
-  "wetdem: s.toml:4:1: sweep: the run (Bo = 0, gamma = 0 N/m, rho_p = 2000 kg/m^3, v_shear = 1e+300 m/s, replica 0) does not resolve: cell.toml:1:1: simulation.dt: no stable time step: the stability bound is 0 s (t_c,min/50 at 1e+300 m/s); a size, density, modulus or speed is out of range"
+  "wetdem: s.toml:4:1: sweep: the run (Bo = 0, gamma = 0 N/m, rho_p = 2000 kg/m^3, v_shear = 1e+300 m/s, replica 0) does not resolve: cell.toml:1:1: simulation.dt: no stable time step: the time-step limit is 0 s (t_c,min/10 at 1e+300 m/s); a size, density, modulus or speed is out of range"
 # Scene axes: the value's line and column, the study key, then the scene reader's message.
 study "study: a scene axis over an unknown key" "rho_p = [2000]" "rho_p = [2000]
 [sweep.scene]

@@ -246,7 +246,7 @@ expect_bad zero_normal "$f" "$f:$(line_of "$f" 'normal = \[0, 0, 0\]'):"
 
 f=$(variant dt_above_bound 's/^dt = 1e-6/dt = 1e-4/')
 expect_bad dt_above_bound "$f" "$f:$(line_of "$f" 'dt = 1e-4'):"
-if grep -q "stability bound" "$TMP/err"; then ok "dt above the bound names the bound"; else bad "dt above the bound names the bound" "$(stderr_text)"; fi
+if grep -q "time-step limit" "$TMP/err"; then ok "dt above the limit names the limit"; else bad "dt above the limit names the limit" "$(stderr_text)"; fi
 
 f=$(variant syntax 's/^duration = 0.001/duration = = 0.001/')
 expect_bad toml_syntax "$f" "$f:$(line_of "$f" 'duration = ='):"
@@ -257,7 +257,7 @@ expect_bad unknown_trace_particle "$f" "$f:$(line_of "$f" 'particle = 42'):"
 expect_bad set_unknown_key two.toml "--set" --set simulation.dtt=1e-7
 expect_bad set_unknown_material two.toml "--set" --set material.steel.density=1
 expect_bad set_bad_form two.toml "--set" --set simulation.duration
-expect_bad set_dt_above_bound two.toml "stability bound" --set simulation.dt=1e-4
+expect_bad set_dt_above_limit two.toml "time-step limit" --set simulation.dt=1e-4
 expect_bad missing_scene no_such_scene.toml "no_such_scene.toml"
 
 # ---- a runtime error after validation: exit 1, no run.h5 ------------------------------------
@@ -442,10 +442,10 @@ else
 fi
 rc=$(rc_of run "$ci" --out cell2 --set simulation.duration=0.01 --set cell.deposition.dt=1e-3)
 if [[ $rc == 2 && ! -e cell2 && $(lines_of "$TMP/err") == 1 ]] && grep -q "cell.deposition.dt" "$TMP/err" &&
-  grep -q "stability bound" "$TMP/err"; then
-  ok "a deposition step above its bound is refused, naming the bound"
+  grep -q "time-step limit" "$TMP/err"; then
+  ok "a deposition step above its limit is refused, naming the limit"
 else
-  bad "a deposition step above its bound is refused, naming the bound" "rc=$rc $(stderr_text)"
+  bad "a deposition step above its limit is refused, naming the limit" "rc=$rc $(stderr_text)"
 fi
 rc=$(rc_of bench "$ci" --steps 200 --warmup 0 --cache "$TMP/cache")
 rc2=$(rc_of bench "$ci" --steps 200 --warmup 0 --cache "$TMP/cache")

@@ -61,7 +61,7 @@ TEST_F(RunRecordTest, WhatIsWrittenReadsBackUnderTheDocumentedNames) {
     r.write_provenance(p);
     r.write_deposition({1e-5, 2e-5, 0.25, 250, true, 0.01, 0.02, 0.05, 0.1, 1e-9, 3.5});
     r.write_cell({100, 20, 0.16, 0.01, 0.02});
-    r.write_derived({2e-6, 4e-5, 0.3, 1e-6, 1000, {{"beads", 0.4}}});
+    r.write_derived({2e-6, 1e-5, 4e-5, 0.3, 1e-6, 1000, {{"beads", 0.4}}});
     r.write_stats({1000, 1e-3, 12.0, 8e6, 100});
     r.write_stationarity(false, 1e-3, "ran the full duration", {0.5, 1.0}, {0.58, 0.59});
     r.write_series({0, 1, 1e-3, 1.01}, {"t", "A_over_A0"}, 500, {1, 2, 3, 1, 2, 3.5}, {0.1, 0.2, 0.3});
@@ -95,6 +95,8 @@ TEST_F(RunRecordTest, WhatIsWrittenReadsBackUnderTheDocumentedNames) {
   EXPECT_EQ(s.deposition_wall_seconds, 3.5);
   EXPECT_EQ(s.stationary_stop, 0);
   EXPECT_EQ(s.v_shear, 0.16);
+  EXPECT_EQ(s.dt, 1e-6);
+  EXPECT_DOUBLE_EQ(*s.steps_per_collision, 40.0);  // t_c_min / dt = 4e-5 / 1e-6
 
   const auto series = r.series();
   ASSERT_TRUE(series);

@@ -442,30 +442,47 @@ TEST(Scene, PeriodicNeedsDomain) {
             "max");
 }
 
-TEST(Scene, DtAboveStabilityBound) {
-  // The bound is that of the scene itself (dt does not enter it), named with its speed.
+TEST(Scene, DtAboveTimeStepLimit) {
+  // The limit is that of the scene itself (dt does not enter it), named with its speed and the
+  // default step; PHYSICS.md §4: t_c,min/10 is the largest, t_c,min/50 the default.
   const TimestepBound b = stability_bound(parse_scene(kScene, "s.toml"));
   ASSERT_GT(b.bound, 0.0);
-  ASSERT_LT(b.bound, 1e-3);
+  ASSERT_LT(b.limit, 1e-3);
+  EXPECT_DOUBLE_EQ(b.bound, b.t_c_min / 50);
+  EXPECT_DOUBLE_EQ(b.limit, b.t_c_min / 10);
   const std::string msg = error_of(edit(kScene, "dt = 1e-8", "dt = 1e-3"));
   const std::string head = fmt::format(
-      "s.toml:2:6: simulation.dt: 0.001 s is above the stability bound {:.3g} s (t_c,min/50 at "
-      "{:.3g} m/s); use dt <= ",
-      b.bound, b.speed);
+      "s.toml:2:6: simulation.dt: 0.001 s is above the time-step limit {:.3g} s (t_c,min/10 at "
+      "{:.3g} m/s; the default is t_c,min/50 = {:.3g} s); use dt <= ",
+      b.limit, b.speed, b.bound);
   ASSERT_EQ(msg.rfind(head, 0), 0u) << msg;
   // The suggested dt is accepted.
   const std::string suggested = msg.substr(head.size());
-  EXPECT_LE(std::stod(suggested), b.bound);
-  EXPECT_GT(std::stod(suggested), 0.99 * b.bound);  // and not needlessly small
+  EXPECT_LE(std::stod(suggested), b.limit);
+  EXPECT_GT(std::stod(suggested), 0.99 * b.limit);  // and not needlessly small
   EXPECT_EQ(error_of(kScene, {"simulation.dt=" + suggested}), "(no error)");
+}
+
+TEST(Scene, StepsPerCollision) {
+  // dt = t_c,min / N for N >= 10; the same scene given dt directly has the same step.
+  const TimestepBound b = stability_bound(parse_scene(kScene, "s.toml"));
+  const std::string no_dt = edit(kScene, "dt = 1e-8", "steps_per_collision = 20");
+  EXPECT_DOUBLE_EQ(parse_scene(no_dt, "s.toml").dt, b.t_c_min / 20);
+  EXPECT_DOUBLE_EQ(parse_scene(no_dt, "s.toml", {"simulation.steps_per_collision=10"}).dt, b.limit);
+  EXPECT_EQ(error_of(no_dt, {"simulation.steps_per_collision=9.5"}),
+            "--set simulation.steps_per_collision=9.5: simulation.steps_per_collision: expected a "
+            "number >= 10, got 9.5");
+  EXPECT_EQ(error_of(kScene, {"simulation.steps_per_collision=20"}),
+            "--set simulation.steps_per_collision=20: simulation.steps_per_collision: give the time "
+            "step as dt or as steps_per_collision, not both");
 }
 
 // Values that pass their own range but leave no time step: the bound is 0 (a radius of 1e-300 m)
 // or the step count overflows (dt = 1e-300 s).
 TEST(Scene, NoStableTimeStep) {
   EXPECT_EQ(error_of(kScene, {"particle.3.radius=1e-300"}),
-            "s.toml:2:6: simulation.dt: no stable time step: the stability bound is 0 s "
-            "(t_c,min/50 at 0.502 m/s); a size, density, modulus or speed is out of range");
+            "s.toml:2:6: simulation.dt: no stable time step: the time-step limit is 0 s "
+            "(t_c,min/10 at 0.502 m/s); a size, density, modulus or speed is out of range");
   EXPECT_EQ(error_of(kScene, {"simulation.dt=1e-300"}),
             "--set simulation.dt=1e-300: simulation.dt: expected at most 9e+15 steps, got 0.002 s "
             "/ 1e-300 s = 2e+297 steps");
@@ -502,6 +519,17 @@ size_dp = [4, 6, 6]
 fill_height_dp = 2
 material = "beads"
 )";
+
+TEST(Scene, CellStepsPerCollision) {
+  // A cell's phases: shear at t_c,min(v_shear)/N, deposition at t_c,min(free fall)/N, each on its
+  // own; the defaults are t_c,min/50 of each phase.
+  const Scene def = parse_scene(kCell, "s.toml");
+  const Scene s = parse_scene(kCell, "s.toml",
+                              {"simulation.steps_per_collision=10",
+                               "cell.deposition.steps_per_collision=25"});
+  EXPECT_DOUBLE_EQ(s.dt, 5 * def.dt);
+  EXPECT_DOUBLE_EQ(s.cell->deposition_dt, 2 * def.cell->deposition_dt);
+}
 
 TEST(Scene, CellOutOfRange) {
   EXPECT_EQ(error_of(kCell), "(no error)");
@@ -548,8 +576,8 @@ TEST(Scene, CellOutOfRange) {
             0u)
       << image;
   EXPECT_EQ(error_of(kCell, {"cell.v_shear=1e300"}),
-            "s.toml:1:1: simulation.dt: no stable time step: the stability bound is 0 s "
-            "(t_c,min/50 at 1e+300 m/s); a size, density, modulus or speed is out of range");
+            "s.toml:1:1: simulation.dt: no stable time step: the time-step limit is 0 s "
+            "(t_c,min/10 at 1e+300 m/s); a size, density, modulus or speed is out of range");
   const std::string steps = error_of(kCell, {"cell.deposition.max_duration=1e300"});
   EXPECT_EQ(steps.rfind("--set cell.deposition.max_duration=1e300: cell.deposition.max_duration: "
                         "expected at most 9e+15 steps, got 1e+300 s / ",

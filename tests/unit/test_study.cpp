@@ -454,13 +454,13 @@ gamma = [0]
             "study.toml:1:1: sweep: missing required table [sweep]");
 }
 
-// A run that the scene reader refuses (here: a given dt above the bound at the faster shear) is
+// A run that the scene reader refuses (here: a given dt above the limit at the faster shear) is
 // reported with the sweep's place, the run's values and the scene reader's message.
 TEST(Study, RunThatDoesNotResolve) {
   StudyFile f(R"([study]
 name = "dt"
 base = "{base}"
-set = ["simulation.dt=3e-6"]
+set = ["simulation.dt=1.5e-5"]
 [sweep]
 gamma = [0]
 v_shear = [0.016, 0.16]
@@ -473,8 +473,8 @@ v_shear = [0.016, 0.16]
     const std::string what = e.what();
     EXPECT_EQ(what.find(f.path() + ":5:1: sweep: the run (Bo = 0, gamma = 0 N/m, rho_p = 2000 "
                                    "kg/m^3, v_shear = 0.16 m/s, replica 0) does not resolve: "
-                                   "--set simulation.dt=3e-6: simulation.dt: 3e-06 s is above the "
-                                   "stability bound"),
+                                   "--set simulation.dt=1.5e-5: simulation.dt: 1.5e-05 s is above the "
+                                   "time-step limit"),
               0u)
         << what;
   }
