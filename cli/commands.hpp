@@ -58,6 +58,7 @@ struct AccuracyOptions {
   int jobs = 0;
   double checkpoint_every = 300;
   bool table_only = false;
+  bool plan = false;  // --plan: list the runs, run and write nothing
 };
 
 // `wetdem bench accuracy`: cli/accuracy_command.cpp, a subcommand of bench.

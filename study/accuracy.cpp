@@ -12,6 +12,7 @@
 
 #include "engine/scene.hpp"
 #include "run/run_record.hpp"
+#include "study/analysis.hpp"
 #include "study/results.hpp"
 
 namespace fs = std::filesystem;
@@ -60,6 +61,15 @@ struct Reader {
   }
 };
 
+// The key of a --set override "key=value", trimmed.
+std::string override_key(const std::string& expr) {
+  std::string k = expr.substr(0, expr.find('='));
+  const auto b = k.find_first_not_of(" \t"), e = k.find_last_not_of(" \t");
+  return b == std::string::npos ? std::string() : k.substr(b, e - b + 1);
+}
+bool is_seed_key(const std::string& key) { return key == "cell.seed" || key == "simulation.seed"; }
+constexpr const char* kSeedKnob = "the seeds are the reference's seed + the replica: give accuracy.replicas";
+
 // A TOML value as the right-hand side of a --set override.
 std::string value_text(const toml::node& n) {
   if (const auto* s = n.as_string()) return fmt::format("\"{}\"", s->get());
@@ -92,7 +102,7 @@ AccuracySpec load_accuracy(const std::string& path) {
   spec.file = path;
   const toml::table* acc = root["accuracy"].as_table();
   if (!acc) throw InputError(fmt::format("{}:1:1: accuracy: missing required table [accuracy]", path));
-  r.only(*acc, "accuracy.", {"scene", "set", "threads", "jobs", "tolerance"});
+  r.only(*acc, "accuracy.", {"scene", "set", "threads", "jobs", "replicas", "tolerance"});
   const toml::node* scene = acc->get("scene");
   if (!scene || !scene->is_string())
     r.fail(scene ? *scene : static_cast<const toml::node&>(*acc), "accuracy.scene",
@@ -103,11 +113,18 @@ AccuracySpec load_accuracy(const std::string& path) {
   if (const auto* s = acc->get("set")) base = r.strings(*s, "accuracy.set");
   if (const auto* t = acc->get("threads")) spec.threads = r.positive_int(*t, "accuracy.threads");
   if (const auto* j = acc->get("jobs")) spec.jobs = r.positive_int(*j, "accuracy.jobs");
+  if (const auto* n = acc->get("replicas")) {
+    const auto* i = n->as_integer();
+    if (!i || i->get() < 1 || i->get() > kMaxReplicas)
+      r.fail(*n, "accuracy.replicas", fmt::format("expected an integer from 1 to {}", kMaxReplicas));
+    spec.replicas = static_cast<int>(i->get());
+  }
   spec.tolerance = {{"A_over_A0", 0.002}, {"band_phi", 0.005}, {"band_centre_dp", 0.5}, {"band_width_dp", 0.5}};
   if (const auto* t = acc->get("tolerance")) {
     const toml::table* tt = t->as_table();
     if (!tt) r.fail(*t, "accuracy.tolerance", "expected a table");
-    r.only(*tt, "accuracy.tolerance.", {"A_over_A0", "band_phi", "band_centre_dp", "band_width_dp"});
+    r.only(*tt, "accuracy.tolerance.",
+           {"A_over_A0", "band_phi", "band_centre_dp", "band_width_dp", "heave_dp", "bo_c"});
     for (const auto& [k, v] : *tt) {
       const auto x = v.value<double>();
       if (!x || !(*x > 0)) r.fail(v, "accuracy.tolerance." + std::string(k.str()), "expected a number > 0");
@@ -125,6 +142,14 @@ AccuracySpec load_accuracy(const std::string& path) {
     }
   }
   spec.variants.push_back({"reference", "reference", ref});
+  // The replicas' seeds start from the reference scene's, as a study's from its base scene's.
+  try {
+    const Scene s = load_scene(spec.scene, ref);
+    spec.cell = s.cell.has_value();
+    spec.seed_base = s.cell ? s.cell->seed : s.seed;
+  } catch (const InputError& e) {
+    throw InputError(fmt::format("{} (the reference)", e.what()));
+  }
   const toml::array* knobs = root["knob"].as_array();
   if (!knobs || knobs->empty())
     throw InputError(fmt::format("{}:1:1: knob: expected at least one [[knob]] table", path));
@@ -140,6 +165,7 @@ AccuracySpec load_accuracy(const std::string& path) {
     const toml::node* sets = k->get("sets");
     if (key && values && !labels && !sets) {
       if (!key->is_string()) r.fail(*key, "knob.key", "expected a string (a --set path)");
+      if (is_seed_key(override_key(**key->as_string()))) r.fail(*key, "knob.key", kSeedKnob);
       const toml::array* va = values->as_array();
       if (!va || va->empty()) r.fail(*values, "knob.values", "expected a non-empty array");
       for (const auto& v : *va) {
@@ -156,6 +182,8 @@ AccuracySpec load_accuracy(const std::string& path) {
       for (std::size_t q = 0; q < ls.size(); ++q) {
         AccuracyVariant var{*name, ls[q], ref};
         const auto more = r.strings(*sa->get(q), "knob.sets");
+        for (std::size_t m = 0; m < more.size(); ++m)
+          if (is_seed_key(override_key(more[m]))) r.fail(*sa->get(q)->as_array()->get(m), "knob.sets", kSeedKnob);
         var.sets.insert(var.sets.end(), more.begin(), more.end());
         spec.variants.push_back(std::move(var));
       }
@@ -164,6 +192,19 @@ AccuracySpec load_accuracy(const std::string& path) {
     }
   }
   return spec;
+}
+
+std::vector<AccuracyRun> accuracy_runs(const AccuracySpec& spec) {
+  std::vector<AccuracyRun> runs;
+  for (int k = 0; k < spec.replicas; ++k)
+    for (std::size_t v = 0; v < spec.variants.size(); ++v) {
+      AccuracyRun run{v, k, spec.seed_base + static_cast<std::uint64_t>(k), spec.variants[v].sets};
+      // After the knob, as a study sets them after its sweep (study/study_file.cpp).
+      if (spec.cell) run.sets.push_back(fmt::format("cell.seed={}", run.seed));
+      run.sets.push_back(fmt::format("simulation.seed={}", run.seed));
+      runs.push_back(std::move(run));
+    }
+  return runs;
 }
 
 BandFit fit_band(const std::vector<double>& vx, const std::vector<double>& y, const std::vector<double>& z,
@@ -194,6 +235,18 @@ BandFit fit_band(const std::vector<double>& vx, const std::vector<double>& y, co
   return b;
 }
 
+double run_bond_c(const std::vector<double>& pairs) {
+  std::vector<double> bo, phi;
+  for (std::size_t i = 0; i + 1 < pairs.size(); i += 2)
+    if (std::isfinite(pairs[i]) && std::isfinite(pairs[i + 1])) bo.push_back(pairs[i]), phi.push_back(pairs[i + 1]);
+  if (bo.size() < kMinBondPairs) return kNaN;
+  try {
+    return fit_bond_fixed(bo, phi, kBondPhi0).bo_c;
+  } catch (const std::invalid_argument&) {
+    return kNaN;  // no slope, or one that rises: no critical Bond number in these pairs
+  }
+}
+
 AccuracyMetrics read_accuracy_metrics(const std::string& run_file) {
   AccuracyMetrics m;
   const std::map<std::string, double> r = read_run_results(run_file);
@@ -201,10 +254,10 @@ AccuracyMetrics read_accuracy_metrics(const std::string& run_file) {
   m.wall_seconds = get("wall_seconds");
   m.particle_steps_per_second = get("particle_steps_per_second");
   m.particle_steps = get("steps_run") * get("mobile_particles");
+  for (const std::string& k : accuracy_metric_names()) m.value[k] = kNaN;
   m.value["A_over_A0"] = get("A_over_A0_stationary");
   m.value["band_phi"] = get("band_phi");
-  m.value["band_centre_dp"] = kNaN;
-  m.value["band_width_dp"] = kNaN;
+  m.value["heave_dp"] = get("heave_dp");  // study/regime.hpp, as `wetdem study results` gives it
   const RunRecord rec = RunRecord::open(run_file);
   const int last = rec.field_window();  // the window of the results (run/run_record.hpp)
   const Scene scene = parse_scene(rec.scene_text(), run_file);
@@ -218,41 +271,140 @@ AccuracyMetrics read_accuracy_metrics(const std::string& run_file) {
     m.value["band_centre_dp"] = (b.centre - 0.5 * c.size_dp[1] * d_p) / d_p;  // from the split
     m.value["band_width_dp"] = b.width / d_p;
   }
+  // Bo_c from the pairs the run stored, when they are the study's (band and bulk cells, the
+  // filter the report's fit uses: run files older than it have other pairs and get none). A dry
+  // run has Bo_loc = 0 everywhere: no Bo_c to fit.
+  const bool wet = std::any_of(scene.materials.begin(), scene.materials.end(),
+                               [](const Material& mat) { return mat.surface_tension > 0; });
+  if (wet && last >= 0 && rec.has_field(last, "band_pairs")) {
+    const auto attrs = rec.field_string_attributes(last);
+    const auto filter = attrs.find("band_pairs_cells");
+    if (filter != attrs.end() && filter->second == "band and bulk")
+      m.value["bo_c"] = run_bond_c(rec.field(last, "band_pairs"));
+  }
   m.deposition_seconds = rec.scalars().deposition_wall_seconds.value_or(0);  // 0: not a cell
   return m;
 }
 
-std::vector<AccuracyRow> accuracy_table(const AccuracySpec& spec, const std::vector<AccuracyVariant>& variants,
-                                        const std::vector<AccuracyMetrics>& metrics) {
-  std::vector<AccuracyRow> rows;
-  if (variants.empty() || variants.size() != metrics.size()) return rows;
-  const AccuracyMetrics& ref = metrics.front();
+MetricStat metric_stat(const std::vector<double>& values) {
+  MetricStat s;
+  double sum = 0;
+  for (double x : values)
+    if (std::isfinite(x)) sum += x, ++s.n;
+  if (s.n == 0) return s;
+  s.mean = sum / s.n;
+  if (s.n < 2) return s;
+  double ss = 0;
+  for (double x : values)
+    if (std::isfinite(x)) ss += (x - s.mean) * (x - s.mean);
+  s.sd = std::sqrt(ss / (s.n - 1));
+  return s;
+}
+
+NoiseFloor pooled_sd(const std::vector<std::vector<double>>& groups) {
+  NoiseFloor f;
+  double ss = 0;
+  for (const auto& g : groups) {
+    const MetricStat s = metric_stat(g);
+    if (s.n < 2) continue;  // no degree of freedom
+    for (double x : g)
+      if (std::isfinite(x)) ss += (x - s.mean) * (x - s.mean);
+    f.dof += s.n - 1;
+  }
+  if (f.dof > 0) f.sd = std::sqrt(ss / f.dof);
+  return f;
+}
+
+std::string verdict_name(NoiseVerdict v) {
+  switch (v) {
+    case NoiseVerdict::reference: return "reference";
+    case NoiseVerdict::within: return "within noise";
+    case NoiseVerdict::beyond: return "beyond noise";
+    case NoiseVerdict::no_replicas: return "no replicas";
+    case NoiseVerdict::absent: return "absent";
+  }
+  return "absent";
+}
+
+AccuracyTable accuracy_table(const AccuracySpec& spec, const std::vector<AccuracyVariant>& variants,
+                             const std::vector<std::vector<AccuracyMetrics>>& replicas) {
+  AccuracyTable t;
+  if (variants.empty() || variants.size() != replicas.size() || replicas.front().empty()) return t;
+  auto mean_of = [](const std::vector<AccuracyMetrics>& runs, auto&& x) {
+    std::vector<double> v;
+    for (const auto& m : runs) v.push_back(x(m));
+    return metric_stat(v).mean;
+  };
   for (std::size_t v = 0; v < variants.size(); ++v) {
-    AccuracyRow row{variants[v], metrics[v], {}, 0, false};
-    for (const std::string& k : accuracy_metric_names()) {
-      const double e = metrics[v].value.at(k) - ref.value.at(k);
-      row.error[k] = e;
-      const auto tol = spec.tolerance.find(k);
-      if (tol != spec.tolerance.end() && std::isfinite(e)) row.score = std::max(row.score, std::abs(e) / tol->second);
-      if (tol != spec.tolerance.end() && !std::isfinite(e) && std::isfinite(ref.value.at(k)))
-        row.score = std::numeric_limits<double>::infinity();  // the variant lost what the reference has
+    if (replicas[v].empty()) continue;
+    AccuracyRow row;
+    row.variant = variants[v];
+    row.replicas = replicas[v];
+    row.wall_seconds = mean_of(replicas[v], [](const AccuracyMetrics& m) { return m.wall_seconds; });
+    row.deposition_seconds = mean_of(replicas[v], [](const AccuracyMetrics& m) { return m.deposition_seconds; });
+    row.particle_steps_per_second =
+        mean_of(replicas[v], [](const AccuracyMetrics& m) { return m.particle_steps_per_second; });
+    row.particle_steps = mean_of(replicas[v], [](const AccuracyMetrics& m) { return m.particle_steps; });
+    t.rows.push_back(std::move(row));
+  }
+  auto values = [](const AccuracyRow& row, const std::string& k) {
+    std::vector<double> x;
+    for (const auto& m : row.replicas) {
+      const auto it = m.value.find(k);
+      x.push_back(it == m.value.end() ? kNaN : it->second);
     }
-    rows.push_back(std::move(row));
+    return x;
+  };
+  for (const std::string& k : accuracy_metric_names()) {
+    std::vector<std::vector<double>> groups;
+    for (auto& row : t.rows) {
+      groups.push_back(values(row, k));
+      row.metric[k].stat = metric_stat(groups.back());
+    }
+    t.noise[k] = pooled_sd(groups);
+  }
+  const AccuracyRow& ref = t.rows.front();
+  for (std::size_t q = 0; q < t.rows.size(); ++q) {
+    AccuracyRow& row = t.rows[q];
+    for (const std::string& k : accuracy_metric_names()) {
+      MetricError& me = row.metric[k];
+      const MetricStat& r = ref.metric.at(k).stat;
+      const MetricStat& s = me.stat;
+      me.error = s.mean - r.mean;  // NaN when either lacks it
+      if (s.n == 0 || r.n == 0) {
+        me.verdict = NoiseVerdict::absent;
+      } else if (q == 0) {
+        me.verdict = NoiseVerdict::reference;
+      } else if (s.n == 1 && r.n == 1) {
+        me.verdict = NoiseVerdict::no_replicas;  // no spread on either side to judge by
+      } else {
+        // A side with one run has no sd of its own: the noise floor's stands in for it.
+        const double sd_floor = t.noise.at(k).sd;
+        auto var = [&](const MetricStat& x) {
+          const double sd = x.n >= 2 ? x.sd : sd_floor;
+          return sd * sd / x.n;
+        };
+        me.se = std::sqrt(var(s) + var(r));
+        me.verdict = std::abs(me.error) <= 2 * me.se ? NoiseVerdict::within : NoiseVerdict::beyond;
+      }
+      const auto tol = spec.tolerance.find(k);
+      if (q == 0 || tol == spec.tolerance.end()) continue;
+      if (std::isfinite(me.error)) row.score = std::max(row.score, std::abs(me.error) / tol->second);
+      else if (r.n > 0) row.score = std::numeric_limits<double>::infinity();  // lost what the reference has
+    }
   }
   // The cost: particle-steps (independent of the machine's load), wall time without them.
-  auto cost = [](const AccuracyRow& r) {
-    return r.metrics.particle_steps > 0 ? r.metrics.particle_steps : r.metrics.wall_seconds;
-  };
-  for (auto& a : rows) {
+  auto cost = [](const AccuracyRow& r) { return r.particle_steps > 0 ? r.particle_steps : r.wall_seconds; };
+  for (auto& a : t.rows) {
     a.pareto = std::isfinite(cost(a));
-    for (const auto& b : rows) {
+    for (const auto& b : t.rows) {
       if (&a == &b || !std::isfinite(cost(b))) continue;
       const bool no_worse = cost(b) <= cost(a) && b.score <= a.score;
       const bool better = cost(b) < cost(a) || b.score < a.score;
       if (no_worse && better) a.pareto = false;
     }
   }
-  return rows;
+  return t;
 }
 
 }  // namespace wetdem

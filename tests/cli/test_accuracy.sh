@@ -8,6 +8,8 @@
 #    of CPU time into its run: tests/cli/proc_common.sh) exits 130 with the runs checkpointed, and
 #    the same command then finishes with the same table as an uninterrupted campaign (bit for bit);
 #  - run again, nothing is rerun (the run files keep their mtime) and the table is the same;
+#  - the same file with replicas = 2: --plan lists 8 runs, replica 1 on seed 2, and writes nothing;
+#    --table-only finds the 4 runs above as replica 0 (the same runs) and says "no replicas";
 #  - a bad accuracy file is exit 2 with file:line:col and nothing run.
 # Usage: test_accuracy.sh WETDEM SOURCE_DIR
 set -u
@@ -18,6 +20,9 @@ pid=""
 trap '[ -n "$pid" ] && kill -KILL $pid 2>/dev/null; rm -rf "$T"' EXIT
 source "$(dirname "$0")/proc_common.sh"
 fails=0
+# The number of the column named $2 in the header of the CSV file $1 (the labels here have no
+# commas, so a plain split is right).
+col() { head -1 "$1" | tr ',' '\n' | grep -n -x "$2" | cut -d: -f1; }
 ok() { echo "ok: $*"; }
 bad() { echo "FAIL: $*"; fails=$((fails + 1)); }
 
@@ -53,10 +58,10 @@ rows=$(grep -c -E '^(reference|time step|skin|CG cell) ' "$T/a.out")
   ok "plots written" || bad "plots missing"
 n=$(tail -n +2 "$T/a/accuracy.csv" | wc -l)
 [ "$n" -eq 4 ] && ok "accuracy.csv has 4 rows" || bad "accuracy.csv: $(cat "$T/a/accuracy.csv")"
-# Column 7 is A_over_A0_error (knob,value,shear_wall,dep_wall,psps,A_over_A0,A_over_A0_error,...).
-finite=$(tail -n +2 "$T/a/accuracy.csv" | awk -F'","|",|,' '{ if ($7 + 0 == $7 && $7 != "nan") c++ } END { print c + 0 }')
-[ "$finite" -eq 4 ] && ok "every row has a finite A/A0 error" || bad "A/A0 errors: $(cut -d, -f1-7 "$T/a/accuracy.csv")"
-skin_err=$(grep '^"skin"' "$T/a/accuracy.csv" | awk -F, '{ e = $7; if (e < 0) e = -e; print (e < 0.01) ? "small" : e }')
+ea=$(col "$T/a/accuracy.csv" A_over_A0_error)
+finite=$(tail -n +2 "$T/a/accuracy.csv" | awk -F, -v c="$ea" '{ if ($c + 0 == $c && $c != "nan") c2++ } END { print c2 + 0 }')
+[ "$finite" -eq 4 ] && ok "every row has a finite A/A0 error" || bad "A/A0 errors (column $ea): $(cat "$T/a/accuracy.csv")"
+skin_err=$(grep '^"skin"' "$T/a/accuracy.csv" | awk -F, -v c="$ea" '{ e = $c; if (e < 0) e = -e; print (e < 0.01) ? "small" : e }')
 [ "$skin_err" = small ] && ok "the skin variant's A/A0 error is below 0.01" || bad "skin A/A0 error $skin_err"
 
 # Interrupted and resumed: the same table as the uninterrupted campaign.
@@ -83,10 +88,14 @@ n_ckpt=$(ls "$T"/b/runs/*/checkpoint.h5 2>/dev/null | wc -l)
 rc=$?
 [ $rc -eq 0 ] && ok "resumed campaign finished" || bad "resume: rc $rc $(tail -3 "$T/b2.err")"
 # Wall times differ; every physics column must not.
-if diff <(cut -d, -f1,2,6-13 "$T/a/accuracy.csv") <(cut -d, -f1,2,6-13 "$T/b/accuracy.csv") >/dev/null; then
-  ok "resumed table = uninterrupted table (A/A0, band phi, centre, width and their errors)"
+physics=1,2
+for m in A_over_A0 band_phi band_centre_dp band_width_dp heave_dp bo_c; do
+  physics="$physics,$(col "$T/a/accuracy.csv" "$m"),$(col "$T/a/accuracy.csv" "${m}_error")"
+done
+if diff <(cut -d, -f"$physics" "$T/a/accuracy.csv") <(cut -d, -f"$physics" "$T/b/accuracy.csv") >/dev/null; then
+  ok "resumed table = uninterrupted table (A/A0, band phi, centre, width, heave, Bo_c and their errors)"
 else
-  bad "resumed table differs: $(diff <(cut -d, -f1,2,6-13 "$T/a/accuracy.csv") <(cut -d, -f1,2,6-13 "$T/b/accuracy.csv"))"
+  bad "resumed table differs: $(diff <(cut -d, -f"$physics" "$T/a/accuracy.csv") <(cut -d, -f"$physics" "$T/b/accuracy.csv"))"
 fi
 
 # Again: nothing rerun.
@@ -95,6 +104,18 @@ before=$(stat -c %Y "$T"/a/runs/*/run.h5 | sort | md5sum)
 after=$(stat -c %Y "$T"/a/runs/*/run.h5 | sort | md5sum)
 grep -q "4 runs, 0 to do" "$T/c.err" && [ "$before" = "$after" ] && ok "a finished campaign reruns nothing" ||
   bad "rerun: $(head -2 "$T/c.err")"
+
+# Replicas: the same file with two; replica 0 is the campaign above, run for run.
+sed 's/^jobs = 2$/jobs = 2\nreplicas = 2/' "$T/acc.toml" >"$T/acc2.toml"
+"$WETDEM" bench accuracy "$T/acc2.toml" -o "$T/p" --plan >"$T/p.out" 2>"$T/p.err"
+rc=$?
+[ $rc -eq 0 ] && grep -q "^8 runs (4 variants x 2 replicas), 0 done" "$T/p.out" && [ ! -e "$T/p" ] &&
+  [ "$(grep -c -E '^skin .* 1 +2 [0-9a-f]{16} to do$' "$T/p.out")" -eq 1 ] &&
+  ok "--plan: 8 runs, replica 1 on seed 2, nothing written" || bad "--plan: rc $rc $(cat "$T/p.out" "$T/p.err")"
+"$WETDEM" bench accuracy "$T/acc2.toml" -o "$T/a" --table-only >"$T/t.out" 2>"$T/t.err"
+rc=$?
+[ $rc -eq 0 ] && grep -q "(4 of 8 runs)" "$T/t.out" && grep -q "no replicas" "$T/t.out" &&
+  ok "--table-only with replicas = 2: the 4 finished runs are replica 0" || bad "--table-only: rc $rc $(cat "$T/t.out" "$T/t.err")"
 
 # Bad input.
 printf '[accuracy]\nscene = "%s/configs/ci.toml"\n[[knob]]\nname = "x"\nkye = "simulation.dt"\nvalues = [1e-6]\n' "$SRC" >"$T/bad.toml"

@@ -12,7 +12,9 @@ OUT=${3:-$(mktemp -d)/accuracy}
 "$WETDEM" bench accuracy "$SRC/configs/accuracy/demo.toml" -o "$OUT" || { echo "FAIL: bench accuracy"; exit 1; }
 row=$(grep '^"time step","2.32e-06"' "$OUT/accuracy.csv")
 [ -n "$row" ] || { echo "FAIL: no row for the default time step in $OUT/accuracy.csv"; exit 1; }
-score=$(echo "$row" | awk -F, '{ print $(NF - 2) }')
+# The score is the column so named (the labels of the time-step rows have no commas).
+sc=$(head -1 "$OUT/accuracy.csv" | tr ',' '\n' | grep -n -x score | cut -d: -f1)
+score=$(echo "$row" | awk -F, -v c="$sc" '{ print $c }')
 echo "defaults (dt at the bound): score $score (errors in units of the tolerances)"
 awk -v s="$score" 'BEGIN { exit !(s <= 1) }' && { echo "ok: within the stated tolerances"; exit 0; }
 echo "FAIL: the defaults' errors exceed the tolerances: $row"
