@@ -358,3 +358,29 @@ TEST(Accuracy, MetricsOfARunFile) {
   EXPECT_NEAR(md.value.at("heave_dp"), m.value.at("heave_dp"), 1e-12);
   fs::remove_all(dir);
 }
+
+// The shipped accuracy files load; configs/accuracy/timestep.toml plans 4 replicas of 5 steps,
+// each run's scene resolves, the shear step is t_c,min / N (t_c,min is the same in the 5 runs of a
+// replica, so dt N is) and so is the deposition step: the 5 runs of a replica start the shear from
+// the same bed.
+TEST(Accuracy, ShippedFilesLoadAndTheTimeStepFilePlansItsRuns) {
+  const std::string dir = std::string(WETDEM_SOURCE_DIR) + "/configs/accuracy/";
+  for (const char* f : {"demo.toml", "reduced.toml"}) EXPECT_EQ(load_accuracy(dir + f).replicas, 1) << f;
+  const AccuracySpec s = load_accuracy(dir + "timestep.toml");
+  const std::vector<AccuracyRun> runs = accuracy_runs(s);
+  ASSERT_EQ(runs.size(), 20u);
+  const double n_of[] = {100, 50, 25, 15, 10};
+  std::set<std::string> ids;
+  double dt_n = 0, deposition_dt = 0;
+  for (const AccuracyRun& r : runs) {
+    const Scene scene = load_scene(s.scene, r.sets);
+    ids.insert(run_id(scene));
+    EXPECT_EQ(scene.cell->seed, 1u + static_cast<std::uint64_t>(r.replica));
+    // t_c,min is of the smallest grain, which the seed draws: one per replica.
+    if (r.variant == 0) dt_n = scene.dt * n_of[0], deposition_dt = scene.cell->deposition_dt;
+    EXPECT_NEAR(scene.dt * n_of[r.variant], dt_n, 1e-12 * dt_n) << r.variant;
+    EXPECT_EQ(scene.cell->deposition_dt, deposition_dt);
+    EXPECT_EQ(scene.duration, 1.0);
+  }
+  EXPECT_EQ(ids.size(), 20u);
+}
