@@ -359,7 +359,7 @@ TEST(Accuracy, MetricsOfARunFile) {
   fs::remove_all(dir);
 }
 
-// The shipped accuracy files load; configs/accuracy/timestep.toml plans 4 replicas of 5 steps,
+// The shipped accuracy files load; configs/accuracy/timestep.toml plans 3 replicas of 5 steps,
 // each run's scene resolves, the shear step is t_c,min / N (t_c,min is the same in the 5 runs of a
 // replica, so dt N is) and so is the deposition step: the 5 runs of a replica start the shear from
 // the same bed.
@@ -368,8 +368,8 @@ TEST(Accuracy, ShippedFilesLoadAndTheTimeStepFilePlansItsRuns) {
   for (const char* f : {"demo.toml", "reduced.toml"}) EXPECT_EQ(load_accuracy(dir + f).replicas, 1) << f;
   const AccuracySpec s = load_accuracy(dir + "timestep.toml");
   const std::vector<AccuracyRun> runs = accuracy_runs(s);
-  ASSERT_EQ(runs.size(), 20u);
-  const double n_of[] = {100, 50, 25, 15, 10};
+  ASSERT_EQ(runs.size(), 15u);
+  const double n_of[] = {50, 100, 25, 15, 10};  // the reference, then the knob's values
   std::set<std::string> ids;
   double dt_n = 0, deposition_dt = 0;
   for (const AccuracyRun& r : runs) {
@@ -382,5 +382,5 @@ TEST(Accuracy, ShippedFilesLoadAndTheTimeStepFilePlansItsRuns) {
     EXPECT_EQ(scene.cell->deposition_dt, deposition_dt);
     EXPECT_EQ(scene.duration, 1.0);
   }
-  EXPECT_EQ(ids.size(), 20u);
+  EXPECT_EQ(ids.size(), 15u);
 }
