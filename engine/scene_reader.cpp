@@ -32,9 +32,10 @@ using namespace input;
 // The schema: the one list of keys that both the reader and --set check against.
 const Keys kTopKeys{"simulation", "domain", "material", "pair", "particle", "wall", "output", "cell"};
 const std::map<std::string_view, Keys> kTableKeys{
-    {"simulation", {"dt", "steps_per_collision", "duration", "gravity", "periodic", "skin", "seed",
-                    "sort", "stop_when_stationary"}},
-    {"simulation.stop_when_stationary", {"window", "tolerance"}},
+    {"simulation", {"dt", "steps_per_collision", "duration", "shear_displacement",
+                    "shear_displacement_dp", "gravity", "periodic", "skin", "seed", "sort",
+                    "stop_when_stationary"}},
+    {"simulation.stop_when_stationary", {"window", "window_m", "window_dp", "tolerance"}},
     {"domain", {"min", "max"}},
     {"material",
      {"name", "density", "youngs_modulus", "effective_modulus", "poisson_ratio", "restitution",
@@ -46,9 +47,10 @@ const std::map<std::string_view, Keys> kTableKeys{
     {"particle", {"id", "material", "radius", "position", "velocity", "angular_velocity", "fixed"}},
     {"wall", {"point", "normal", "velocity", "material", "rigid"}},
     {"output", {"trace", "series", "snapshots", "fields"}},
-    {"output.fields", {"cell_dp", "every", "window", "windows"}},
-    {"output.series", {"every", "bin_width_dp", "strips"}},
-    {"output.snapshots", {"times"}},
+    {"output.fields", {"cell_dp", "every", "every_m", "every_dp", "window", "window_m", "window_dp",
+                       "windows", "windows_m", "windows_dp"}},
+    {"output.series", {"every", "every_m", "every_dp", "bin_width_dp", "strips"}},
+    {"output.snapshots", {"times", "times_m", "times_dp"}},
     {"cell",
      {"size_dp", "fill_height_dp", "packing_efficiency", "diameter_min", "diameter_max", "v_shear",
       "material", "walls", "seed", "deposition"}},
@@ -57,6 +59,49 @@ const std::map<std::string_view, Keys> kTableKeys{
                          "steps_per_collision", "until_kinetic_energy"}},
     {"output.trace", {"particle", "every"}},
 };
+
+// ---- shear times given as a wall displacement ---------------------------------------------
+// A cell's walls move at -V/2 and +V/2, so after a shear time t they have moved V t against each
+// other: a shear time may be given as that relative displacement, D m (t = D / V) or D mean
+// diameters d_p = (diameter_min + diameter_max)/2 of the cell (t = D d_p / V), so that a sweep over
+// V can shear every run by the same amount. Each shear-time key in s has its displacement forms
+// KEY_m and KEY_dp (the duration: shear_displacement and shear_displacement_dp); a table gives one
+// form of each, and the reader resolves every form to seconds, so the Scene, the engine and the
+// run id (study/canonical.hpp) see seconds only.
+enum class ShearUnit { s, m, dp };
+struct ShearForm {
+  std::string_view key;
+  ShearUnit unit;
+};
+using ShearGroup = std::vector<ShearForm>;
+// The forms of each shear time, by table; a group's forms exclude each other (the field windows:
+// one window or a list of them, in any of the three units).
+const std::map<std::string_view, std::vector<ShearGroup>> kShearForms{
+    {"simulation",
+     {{{"duration", ShearUnit::s}, {"shear_displacement", ShearUnit::m}, {"shear_displacement_dp", ShearUnit::dp}}}},
+    {"simulation.stop_when_stationary",
+     {{{"window", ShearUnit::s}, {"window_m", ShearUnit::m}, {"window_dp", ShearUnit::dp}}}},
+    {"output.series", {{{"every", ShearUnit::s}, {"every_m", ShearUnit::m}, {"every_dp", ShearUnit::dp}}}},
+    {"output.fields",
+     {{{"every", ShearUnit::s}, {"every_m", ShearUnit::m}, {"every_dp", ShearUnit::dp}},
+      {{"window", ShearUnit::s},
+       {"window_m", ShearUnit::m},
+       {"window_dp", ShearUnit::dp},
+       {"windows", ShearUnit::s},
+       {"windows_m", ShearUnit::m},
+       {"windows_dp", ShearUnit::dp}}}},
+    {"output.snapshots", {{{"times", ShearUnit::s}, {"times_m", ShearUnit::m}, {"times_dp", ShearUnit::dp}}}},
+};
+
+// The group of table `schema` that `key` is a form of; null when it is not a shear time.
+const ShearGroup* shear_group(std::string_view schema, std::string_view key) {
+  const auto it = kShearForms.find(schema);
+  if (it == kShearForms.end()) return nullptr;
+  for (const ShearGroup& g : it->second)
+    for (const ShearForm& f : g)
+      if (f.key == key) return &g;
+  return nullptr;
+}
 
 CapillaryForm capillary_form(const Reader& r, std::string_view key) {
   auto s = r.maybe_string(key);
@@ -171,6 +216,7 @@ void apply_override(toml::table& root, const std::string& expr) {
   const std::string header = single ? fmt::format("[{}]", schema) : fmt::format("[[{}]]", schema);
   if (std::find(keys.begin(), keys.end(), key) == keys.end())
     throw error(fmt::format("unknown key '{}' in {}{}", key, header, did_you_mean(key, keys)));
+  const ShearGroup* shear = shear_group(schema, key);
 
   toml::table* target = nullptr;
   if (single) {
@@ -224,6 +270,11 @@ void apply_override(toml::table& root, const std::string& expr) {
     }
   }
 
+  // A shear time replaces whichever form of it the table has, so that a study or --set can give
+  // a base scene's duration as a displacement (and the other way round).
+  if (shear)
+    for (const ShearForm& f : *shear)
+      if (f.key != key) target->erase(f.key);
   set_override_value(*target, key, value, where);
 }
 
@@ -254,6 +305,7 @@ class SceneReader {
     particles();
     walls();
     cell();
+    shear_times();
     // Nothing to simulate is a mistake (a [[particle]] table misspelt as [particle], say).
     if (s_.particles.empty())
       throw InputError(fmt::format("{}: particle: expected at least one [[particle]] (or a [cell], "
@@ -289,7 +341,12 @@ class SceneReader {
     // a scene without a cell gives its step (as dt or as steps_per_collision).
     shear_step_ = step_input(sim);
     if (!cell_t_ && !shear_step_.per_collision) s.dt = sim.require(shear_step_.dt, "dt");
-    s.duration = sim.number("duration", kPositive);
+    // The duration and the stationarity window are resolved to seconds once the cell is known
+    // (shear_times()): a displacement needs its V and d_p.
+    duration_ = shear_input(sim, "simulation", "duration");
+    if (!duration_.node)
+      sim.missing("duration", cell_t_ ? " (or 'shear_displacement' in m or 'shear_displacement_dp' in d_p)" : "");
+    duration_.value = sim.to_number(*duration_.node, duration_.key, kPositive);
     s.gravity = sim.vec3("gravity", s.gravity);
     sim.triple("periodic", "booleans", [&](int k, const toml::node& e, const std::string& name) {
       if (!e.is_boolean())
@@ -301,7 +358,9 @@ class SceneReader {
     if (const toml::table* st = table_of(sim, "stop_when_stationary")) {
       const Reader r = sub(*st, "simulation.stop_when_stationary", false);
       StationaritySpec sp;
-      sp.window = r.number("window", sp.window, kPositive);
+      stationary_window_ = shear_input(r, "simulation.stop_when_stationary", "window");
+      if (stationary_window_.node)
+        stationary_window_.value = r.to_number(*stationary_window_.node, stationary_window_.key, kPositive);
       sp.tolerance = r.number("tolerance", sp.tolerance, kPositive);
       s.stop_when_stationary = sp;
     }
@@ -561,6 +620,85 @@ class SceneReader {
     for (const auto& p : s.particles) particle_at_.emplace(p.id, cell_t_);
   }
 
+  // ---- shear times: in s, or as the cell walls' relative displacement --------------------------
+
+  // A shear time as the table gives it: which form, where, and the number (or for arrays, the
+  // node alone).
+  struct ShearInput {
+    const toml::node* node = nullptr;  // null: not given
+    std::string_view key;              // the form given
+    ShearUnit unit = ShearUnit::s;
+    double value = 0;
+  };
+  // The form of the shear time `key` (its name in s) that table r gives; two forms are refused,
+  // and a displacement needs a [cell].
+  ShearInput shear_input(const Reader& r, std::string_view schema, std::string_view key) const {
+    ShearInput in;
+    for (const ShearForm& f : *shear_group(schema, key)) {
+      const toml::node* n = r.node(f.key);
+      if (!n) continue;
+      if (in.node) {
+        // Located at the later of the two in the file.
+        const auto& a = in.node->source().begin;
+        const auto& b = n->source().begin;
+        const bool later = b.line != a.line ? b.line > a.line : b.column > a.column;
+        r.fail(later ? *n : *in.node, later ? f.key : in.key,
+               fmt::format("give either {} or {}, not both", later ? in.key : f.key, later ? f.key : in.key));
+      }
+      in.node = n;
+      in.key = f.key;
+      in.unit = f.unit;
+    }
+    if (in.node && in.unit != ShearUnit::s && !cell_t_)
+      r.fail(*in.node, in.key,
+             "needs a [cell]: a shear time given as a displacement is the time the cell's walls "
+             "(at -V/2 and +V/2) take to move that far against each other");
+    return in;
+  }
+  // x of the form `unit` in s: as given, or the displacement over V (m: x / V; d_p: x d_p / V).
+  // n and key: the value, for messages.
+  double seconds(const Reader& r, const toml::node& n, std::string_view key, ShearUnit unit, double x) const {
+    if (unit == ShearUnit::s) return x;
+    const CellSpec& c = *s_.cell;
+    if (!(c.v_shear > 0))
+      r.fail(n, key,
+             fmt::format("a displacement needs cell.v_shear > 0 (the shear time is the walls' "
+                         "relative displacement / V), got {:g}",
+                         c.v_shear));
+    const double t = (unit == ShearUnit::m ? x : x * 0.5 * (c.diameter_min + c.diameter_max)) / c.v_shear;
+    if (!std::isfinite(t) || (x > 0 && !(t > 0)))
+      r.fail(n, key,
+             fmt::format("expected a displacement of a finite, nonzero shear time, got {} at V = {:g} "
+                         "m/s, {:g} s",
+                         as_given(x, unit), c.v_shear, t));
+    return t;
+  }
+  // A number of the form `unit` as the messages show it: "2", "0.32 m", "300 d_p".
+  static std::string as_given(double x, ShearUnit unit) {
+    return fmt::format("{}{}", x, unit == ShearUnit::s ? "" : unit == ShearUnit::m ? " m" : " d_p");
+  }
+  // ... and with its time in s: "300 d_p (1.94 s)".
+  static std::string as_given(double x, ShearUnit unit, double t) {
+    return unit == ShearUnit::s ? fmt::format("{}", x) : fmt::format("{} ({:.6g} s)", as_given(x, unit), t);
+  }
+  static std::string_view unit_text(ShearUnit unit) {
+    return unit == ShearUnit::s   ? "simulated (shear) time in s"
+           : unit == ShearUnit::m ? "walls' relative displacement in m"
+                                  : "walls' relative displacement in d_p";
+  }
+
+  // The duration and the stationarity window in s, now that the cell's V and d_p are known.
+  void shear_times() {
+    Scene& s = s_;
+    const Reader sim = this->sim();
+    s.duration = seconds(sim, *duration_.node, duration_.key, duration_.unit, duration_.value);
+    if (s.stop_when_stationary && stationary_window_.node) {
+      const Reader r = sub(*sim.node("stop_when_stationary")->as_table(), "simulation.stop_when_stationary", false);
+      s.stop_when_stationary->window = seconds(r, *stationary_window_.node, stationary_window_.key,
+                                               stationary_window_.unit, stationary_window_.value);
+    }
+  }
+
   // [output]: [output.series], [output.snapshots], [output.fields], [[output.trace]]
   void output() {
     const toml::table* out_t = table_of(top_, "output");
@@ -580,7 +718,9 @@ class SceneReader {
         top_.fail(*out.node("series"), "output.series",
                  "needs a [cell]: the series measure the shear cell's surface and walls");
       SeriesSpec ss;
-      ss.every = r.number("every", kPositive);
+      const ShearInput every = shear_input(r, "output.series", "every");
+      if (!every.node) r.missing("every", " (or 'every_m' in m or 'every_dp' in d_p)");
+      ss.every = seconds(r, *every.node, every.key, every.unit, r.to_number(*every.node, every.key, kPositive));
       ss.bin_width_dp = r.number("bin_width_dp", ss.bin_width_dp, kPositive);
       ss.strips = static_cast<int>(r.maybe_integer("strips", Range{4, 100000, true, true}).value_or(50));
       // The surface profile's grid: strips x bins of bin_width_dp along x (engine/observers/surface.cpp).
@@ -598,17 +738,21 @@ class SceneReader {
     Scene& s = s_;
     if (const toml::table* snap_t = table_of(out, "snapshots")) {
       const Reader r = sub(*snap_t, "output.snapshots", false);
-      const toml::node* tn = r.node("times");
-      if (!tn) r.missing("times");
-      const toml::array* arr = tn->as_array();
+      const ShearInput in = shear_input(r, "output.snapshots", "times");
+      if (!in.node) r.missing("times", cell_t_ ? " (or 'times_m' in m or 'times_dp' in d_p)" : "");
+      const toml::array* arr = in.node->as_array();
       if (!arr || arr->empty())
-        r.fail(*tn, "times", "expected a non-empty array of times in s, e.g. [0, 1.5]");
+        r.fail(*in.node, in.key,
+               fmt::format("expected a non-empty array of times, each a {}, e.g. [0, 1.5]", unit_text(in.unit)));
       SnapshotSpec sp;
       for (std::size_t k = 0; k < arr->size(); ++k) {
-        const double t = r.to_number(*arr->get(k), fmt::format("times[{}]", k), kNonNegative);
+        const std::string key = fmt::format("{}[{}]", in.key, k);
+        const double x = r.to_number(*arr->get(k), key, kNonNegative);
+        const double t = seconds(r, *arr->get(k), key, in.unit, x);
         if (t > s.duration)
-          r.fail(*arr->get(k), fmt::format("times[{}]", k),
-                 fmt::format("expected a time <= simulation.duration = {} s, got {}", s.duration, t));
+          r.fail(*arr->get(k), key,
+                 fmt::format("expected a time <= simulation.duration = {} s, got {}", s.duration,
+                             as_given(x, in.unit, t)));
         sp.times.push_back(t);
       }
       std::sort(sp.times.begin(), sp.times.end());
@@ -625,29 +769,33 @@ class SceneReader {
                  "needs a [cell] or a [domain] periodic in x (fields are averaged over x)");
       FieldsSpec fs;
       fs.cell_dp = r.number("cell_dp", fs.cell_dp, kPositive);
-      fs.every = r.number("every", kPositive);
+      const ShearInput every = shear_input(r, "output.fields", "every");
+      if (!every.node) r.missing("every", cell_t_ ? " (or 'every_m' in m or 'every_dp' in d_p)" : "");
+      fs.every = seconds(r, *every.node, every.key, every.unit, r.to_number(*every.node, every.key, kPositive));
+      const ShearInput in = shear_input(r, "output.fields", "window");
       auto window = [&](const toml::node& n, const std::string& key) {
         const toml::array* a = n.as_array();
-        if (!a || a->size() != 2)
-          r.fail(n, key, "expected [t0, t1], a window of simulated (shear) time in s");
-        const double t0 = r.to_number(*a->get(0), key + "[0]", kNonNegative);
-        const double t1 = r.to_number(*a->get(1), key + "[1]", kNonNegative);
+        if (!a || a->size() != 2) r.fail(n, key, fmt::format("expected [t0, t1], a window of {}", unit_text(in.unit)));
+        const double x0 = r.to_number(*a->get(0), key + "[0]", kNonNegative);
+        const double x1 = r.to_number(*a->get(1), key + "[1]", kNonNegative);
+        const double t0 = seconds(r, *a->get(0), key + "[0]", in.unit, x0);
+        const double t1 = seconds(r, *a->get(1), key + "[1]", in.unit, x1);
         if (!(t1 > t0) || t1 > s.duration)
           r.fail(n, key,
-                 fmt::format("expected t0 < t1 <= simulation.duration = {} s, got [{}, {}]",
-                             s.duration, t0, t1));
+                 fmt::format("expected t0 < t1 <= simulation.duration = {} s, got [{}, {}]{}", s.duration,
+                             as_given(x0, in.unit), as_given(x1, in.unit),
+                             in.unit == ShearUnit::s ? "" : fmt::format(" = [{:.6g}, {:.6g}] s", t0, t1)));
         fs.windows.push_back({t0, t1});
       };
-      if (r.node("window") && r.node("windows"))
-        r.fail(*r.node("windows"), "windows", "give either window or windows, not both");
-      if (const toml::node* n = r.node("window")) {
-        window(*n, "window");
-      } else if (const toml::node* n = r.node("windows")) {
-        const toml::array* a = n->as_array();
-        if (!a || a->empty()) r.fail(*n, "windows", "expected a non-empty array of [t0, t1] windows");
-        for (std::size_t k = 0; k < a->size(); ++k) window(*a->get(k), fmt::format("windows[{}]", k));
+      if (!in.node) {
+        r.missing("window", cell_t_ ? " (or 'windows'; in m or d_p: 'window_m', 'window_dp', 'windows_m', 'windows_dp')"
+                                    : " (or 'windows')");
+      } else if (!in.key.starts_with("windows")) {
+        window(*in.node, std::string(in.key));
       } else {
-        r.missing("window", " (or 'windows')");
+        const toml::array* a = in.node->as_array();
+        if (!a || a->empty()) r.fail(*in.node, in.key, "expected a non-empty array of [t0, t1] windows");
+        for (std::size_t k = 0; k < a->size(); ++k) window(*a->get(k), fmt::format("{}[{}]", in.key, k));
       }
       s.fields = fs;
       // The grid (engine/observers/fields.hpp) spans the domain in y and z.
@@ -805,7 +953,7 @@ class SceneReader {
       // settled and collisions happen at the wall speed.
       const TimestepBound pour = stability_bound(s);
       const TimestepBound shear = stability_bound(s, s.cell->v_shear);
-      s.dt = resolve(sim, shear_step_, "", "duration", s.duration, shear);
+      s.dt = resolve(sim, shear_step_, "", duration_.key, s.duration, shear);
       const toml::table* dep_t = (*cell_t_)["deposition"].as_table();
       if (dep_t)
         s.cell->deposition_dt = resolve(sub(*dep_t, "cell.deposition", false), deposition_step_, "",
@@ -816,7 +964,7 @@ class SceneReader {
                                         s.cell->deposition_max_duration, pour);
       return;
     }
-    s.dt = resolve(sim, shear_step_, "", "duration", s.duration, stability_bound(s));
+    s.dt = resolve(sim, shear_step_, "", duration_.key, s.duration, stability_bound(s));
   }
 
   const toml::table& root_;
@@ -845,6 +993,7 @@ class SceneReader {
     return in;
   }
   StepInput shear_step_;
+  ShearInput duration_, stationary_window_;
   std::map<std::string, std::pair<int, const toml::node*>> material_at_;  // name -> (index, name node)
   std::vector<std::string> material_names_;
   std::vector<MaterialInput> inputs_;

@@ -586,6 +586,108 @@ TEST(Scene, CellOutOfRange) {
       << steps;
 }
 
+// A cell's shear times given as the walls' relative displacement (configs/README.md): the walls
+// move at -V/2 and +V/2, so after t they have moved V t against each other, and a displacement D
+// is the shear time D / V (D in m) or D d_p / V (D in mean diameters). Every form resolves to
+// seconds; at two speeds the same displacement gives times in the inverse ratio of the speeds.
+const std::string kCellInDisplacements = kCell + R"(
+[output.series]
+every_dp = 0.5
+[output.fields]
+every_m = 2e-4
+windows_dp = [[2, 4], [4, 8]]
+[output.snapshots]
+times_dp = [0, 6, 8]
+)";
+
+TEST(Scene, ShearGivenAsWallDisplacement) {
+  const double d_p = 0.5 * (0.83e-3 + 1.24e-3);  // the cell's default diameters
+  const std::string text = edit(kCellInDisplacements, "duration = 0.1", "shear_displacement_dp = 8");
+  std::vector<Scene> at;
+  for (const double v : {0.016, 0.16}) {
+    at.push_back(parse_scene(text, "s.toml",
+                             {fmt::format("cell.v_shear={}", v),
+                              "simulation.stop_when_stationary={ window_dp = 4, tolerance = 0.01 }"}));
+    const Scene& s = at.back();
+    // The formulas, evaluated as the reader does (displacement in m, then over V): equal bits.
+    EXPECT_EQ(s.duration, 8 * d_p / v) << v;
+    EXPECT_EQ(s.stop_when_stationary->window, 4 * d_p / v) << v;
+    EXPECT_EQ(s.stop_when_stationary->tolerance, 0.01) << v;
+    EXPECT_EQ(s.series->every, 0.5 * d_p / v) << v;
+    EXPECT_EQ(s.fields->every, 2e-4 / v) << v;
+    ASSERT_EQ(s.fields->windows.size(), 2u);
+    EXPECT_EQ(s.fields->windows[0][0], 2 * d_p / v) << v;
+    EXPECT_EQ(s.fields->windows[1][1], s.duration) << v;  // the window ends with the shear
+    ASSERT_EQ(s.snapshots->times.size(), 3u);
+    EXPECT_EQ(s.snapshots->times[0], 0.0);
+    EXPECT_EQ(s.snapshots->times[2], s.duration);
+    // The displacement itself, V t, is the same 8 d_p at both speeds (to rounding).
+    EXPECT_NEAR(s.duration * v, 8 * d_p, 1e-15 * 8 * d_p) << v;
+    EXPECT_NEAR(s.snapshots->times[1] * v, 6 * d_p, 1e-15 * 6 * d_p) << v;
+  }
+  // Ten times the speed: a tenth of each time (to rounding).
+  EXPECT_NEAR(at[0].duration / at[1].duration, 10.0, 1e-14);
+  EXPECT_NEAR(at[0].fields->windows[0][1] / at[1].fields->windows[0][1], 10.0, 1e-14);
+  EXPECT_NEAR(at[0].series->every / at[1].series->every, 10.0, 1e-14);
+  EXPECT_NEAR(at[0].stop_when_stationary->window / at[1].stop_when_stationary->window, 10.0, 1e-14);
+  // The same in m: 0.0016 m at 0.016 m/s is 0.1 s, the duration kCell gives in s.
+  const Scene m = parse_scene(kCell, "s.toml", {"simulation.shear_displacement=0.0016"});
+  EXPECT_EQ(m.duration, 0.1);
+  EXPECT_EQ(m.duration, parse_scene(kCell, "s.toml").duration);
+}
+
+TEST(Scene, ShearDisplacementBadInput) {
+  const std::string text = edit(kCellInDisplacements, "duration = 0.1", "shear_displacement_dp = 8");
+  EXPECT_EQ(error_of(text), "(no error)");
+  // One form of each shear time in a table (located at the second).
+  EXPECT_EQ(error_of(edit(kCell, "duration = 0.1", "duration = 0.1\nshear_displacement_dp = 8")),
+            "s.toml:3:25: simulation.shear_displacement_dp: give either duration or shear_displacement_dp, "
+            "not both");
+  EXPECT_EQ(error_of(edit(kCell, "duration = 0.1", "shear_displacement = 0.1\nshear_displacement_dp = 8")),
+            "s.toml:3:25: simulation.shear_displacement_dp: give either shear_displacement or "
+            "shear_displacement_dp, not both");
+  EXPECT_EQ(error_of(edit(text, "every_m = 2e-4", "every_m = 2e-4\nevery = 0.01")),
+            "s.toml:20:9: output.fields.every: give either every_m or every, not both");
+  EXPECT_EQ(error_of(edit(text, "windows_dp = [[2, 4], [4, 8]]", "windows_dp = [[2, 4], [4, 8]]\nwindow = [0.01, 0.1]")),
+            "s.toml:21:10: output.fields.window: give either windows_dp or window, not both");
+  EXPECT_EQ(error_of(kCell, {"simulation.stop_when_stationary={ window = 1, window_m = 0.01 }"}),
+            "--set simulation.stop_when_stationary={ window = 1, window_m = 0.01 }: "
+            "simulation.stop_when_stationary.window_m: give either window or window_m, not both");
+  // An override replaces the form the file gives (the file's duration, a study's base scene).
+  EXPECT_EQ(error_of(kCell, {"simulation.shear_displacement_dp=8"}), "(no error)");
+  EXPECT_EQ(error_of(text, {"output.fields.windows=[[0.01, 0.02]]", "output.fields.every=0.001",
+                            "output.snapshots.times=[0.1]"}),
+            "(no error)");
+  // Without a cell there are no walls to move: refused, in the file and from --set.
+  EXPECT_EQ(error_of(edit(kScene, "duration = 2e-3", "shear_displacement = 1e-3")),
+            "s.toml:3:22: simulation.shear_displacement: needs a [cell]: a shear time given as a "
+            "displacement is the time the cell's walls (at -V/2 and +V/2) take to move that far "
+            "against each other");
+  EXPECT_EQ(error_of(kScene, {"output.snapshots.times_dp=[1]"}),
+            "--set output.snapshots.times_dp=[1]: output.snapshots.times_dp: needs a [cell]: a shear "
+            "time given as a displacement is the time the cell's walls (at -V/2 and +V/2) take to "
+            "move that far against each other");
+  EXPECT_EQ(error_of(kScene, {"simulation.duration=1e-3"}), "(no error)");
+  // Walls at rest never move any distance.
+  EXPECT_EQ(error_of(kCell, {"cell.v_shear=0", "simulation.shear_displacement_dp=8"}),
+            "--set simulation.shear_displacement_dp=8: simulation.shear_displacement_dp: a "
+            "displacement needs cell.v_shear > 0 (the shear time is the walls' relative "
+            "displacement / V), got 0");
+  // Checked in s, shown as given.
+  EXPECT_EQ(error_of(text, {"output.snapshots.times_dp=[9]"}),
+            "--set output.snapshots.times_dp=[9]: output.snapshots.times_dp[0]: expected a time <= "
+            "simulation.duration = 0.5175 s, got 9 d_p (0.582187 s)");
+  EXPECT_EQ(error_of(text, {"output.fields.window_m=[0.004, 0.002]"}),
+            "--set output.fields.window_m=[0.004, 0.002]: output.fields.window_m: expected t0 < t1 <= "
+            "simulation.duration = 0.5175 s, got [0.004 m, 0.002 m] = [0.25, 0.125] s");
+  EXPECT_EQ(error_of(text, {"output.series.every_dp=0"}),
+            "--set output.series.every_dp=0: output.series.every_dp: expected a number > 0, got 0");
+  // The missing duration names its forms in a cell.
+  EXPECT_EQ(error_of(edit(kCell, "duration = 0.1\n", "")),
+            "s.toml:1:1: [simulation]: missing required key 'duration' (or 'shear_displacement' in m or "
+            "'shear_displacement_dp' in d_p)");
+}
+
 TEST(Scene, LoadScene) {
   // A file that cannot be read.
   EXPECT_THROW(
