@@ -26,7 +26,7 @@ using namespace input;
 const Keys kTopKeys{"study", "sweep"};
 const std::map<std::string_view, Keys> kTableKeys{
     {"study",
-     {"name", "base", "description", "set", "material", "damping", "order", "bond_convention"}},
+     {"name", "base", "description", "set", "material", "damping", "order", "bond_convention", "replicas"}},
     {"study.bond_convention", {"diameter", "gravity"}},
     {"sweep", {"bond", "gamma", "rho_p", "v_shear", "replicas", "scene", "linked", "point"}},
     {"sweep.point", {"bond", "gamma", "rho_p", "v_shear", "replicas", "set"}},
@@ -90,10 +90,13 @@ void apply_study_override(toml::table& root, const std::string& expr) {
   const std::string schema = convention ? "study.bond_convention" : parts[0];
   const std::string& key = parts.back();
   const Keys& keys = kTableKeys.at(schema);
-  if (std::find(keys.begin(), keys.end(), key) == keys.end() ||
-      (schema == "sweep" && (key == "point" || key == "scene" || key == "linked")) ||
-      (schema == "study" && key == "bond_convention"))
+  if (std::find(keys.begin(), keys.end(), key) == keys.end())
     throw error(fmt::format("unknown key '{}' in [{}]{}", key, schema, did_you_mean(key, keys)));
+  // Tables are written in the study file, not on a command line.
+  if ((schema == "sweep" && (key == "point" || key == "scene" || key == "linked")) ||
+      (schema == "study" && (key == "bond_convention" || key == "replicas")))
+    throw error(fmt::format("{}.{} is a table of the study file, not a value: give it there{}", schema,
+                            key, key == "bond_convention" ? " (or study.bond_convention.KEY=VALUE)" : ""));
 
   toml::table* target = &child_table(root, parts[0], where);
   if (convention) target = &child_table(*target, parts[1], where);
@@ -227,6 +230,263 @@ std::string override_value_text(const std::string& value) {
   } catch (const toml::parse_error&) {
   }
   return toml_quoted(value);
+}
+
+// ---- points and their replicas --------------------------------------------------------------
+
+// One point of the sweep before its replicas.
+struct Point {
+  std::string at, origin;
+  bool by_bond;
+  double value, rho, v;
+  int replicas;  // as the sweep, its linked table or the point gives them
+  std::vector<const SceneSetting*> settings;  // in the order they are applied
+};
+
+// Every point: the product (outermost the scene axes and linked tables, then bond or gamma, then
+// rho_p, then v_shear), then the explicit points in file order.
+std::vector<Point> points_of(const StudySpec& s) {
+  std::vector<Point> points;
+  bool product = !s.bond.empty() || !s.gamma.empty();
+  for (const SweepAxis& a : s.axes) product = product || !a.bond.empty() || !a.gamma.empty();
+  if (product) {
+    // The axes as an odometer, the first one outermost; without axes, one pass.
+    std::vector<std::size_t> at(s.axes.size(), 0);
+    for (;;) {
+      std::optional<double> bond, gamma, rho, v;
+      std::optional<int> replicas;
+      std::vector<const SceneSetting*> settings;
+      for (std::size_t d = 0; d < s.axes.size(); ++d) {
+        const SweepAxis& a = s.axes[d];
+        const std::size_t k = at[d];
+        if (!a.bond.empty()) bond = a.bond[k];
+        if (!a.gamma.empty()) gamma = a.gamma[k];
+        if (!a.rho_p.empty()) rho = a.rho_p[k];
+        if (!a.v_shear.empty()) v = a.v_shear[k];
+        if (!a.replicas.empty()) replicas = a.replicas[k];
+        for (const SceneSetting& x : a.values[k]) settings.push_back(&x);
+      }
+      const bool by_bond = bond || !s.bond.empty();
+      const std::vector<double> xs = bond    ? std::vector<double>{*bond}
+                                     : gamma ? std::vector<double>{*gamma}
+                                     : by_bond ? s.bond
+                                               : s.gamma;
+      const std::vector<double> rhos = rho ? std::vector<double>{*rho} : s.rho_p;
+      const std::vector<double> vs = v ? std::vector<double>{*v} : s.v_shear;
+      const int n = replicas.value_or(s.replicas);
+      for (double x : xs)
+        for (double r : rhos)
+          for (double w : vs) points.push_back({s.sweep_at, "sweep", by_bond, x, r, w, n, settings});
+      std::ptrdiff_t d = static_cast<std::ptrdiff_t>(s.axes.size()) - 1;
+      while (d >= 0 && ++at[static_cast<std::size_t>(d)] == s.axes[static_cast<std::size_t>(d)].size)
+        at[static_cast<std::size_t>(d--)] = 0;
+      if (d < 0) break;
+    }
+  }
+  for (std::size_t k = 0; k < s.points.size(); ++k) {
+    const SweepPoint& p = s.points[k];
+    std::vector<const SceneSetting*> settings;
+    for (const SceneSetting& x : p.set) settings.push_back(&x);
+    points.push_back({p.at, fmt::format("sweep.point[{}]", k), p.bond.has_value(), p.bond ? *p.bond : *p.gamma,
+                      p.rho_p, p.v_shear, p.replicas, settings});
+  }
+  return points;
+}
+
+bool same_number(double a, double b) {
+  return a == b || std::abs(a - b) <= kMatchTolerance * std::max(std::abs(a), std::abs(b));
+}
+// Two TOML values alike: numbers (integer or float) within kMatchTolerance, arrays and tables
+// element by element, anything else equal.
+bool same_value(const toml::node& a, const toml::node& b) {
+  if (a.is_number() && b.is_number()) return same_number(*a.value<double>(), *b.value<double>());
+  if (a.is_string() && b.is_string()) return a.as_string()->get() == b.as_string()->get();
+  if (a.is_boolean() && b.is_boolean()) return a.as_boolean()->get() == b.as_boolean()->get();
+  if (a.is_array() && b.is_array()) {
+    const toml::array &x = *a.as_array(), &y = *b.as_array();
+    if (x.size() != y.size()) return false;
+    for (std::size_t k = 0; k < x.size(); ++k)
+      if (!same_value(*x.get(k), *y.get(k))) return false;
+    return true;
+  }
+  if (a.is_table() && b.is_table()) {
+    const toml::table &x = *a.as_table(), &y = *b.as_table();
+    if (x.size() != y.size()) return false;
+    for (auto&& [k, v] : x)
+      if (!y.get(k.str()) || !same_value(v, *y.get(k.str()))) return false;
+    return true;
+  }
+  return false;
+}
+toml::table parsed_value(const std::string& text) { return toml::parse(std::string_view("v = " + text)); }
+
+// A point's bond, gamma (as enumerate_runs resolves them), rho_p or v_shear.
+double quantity_of(const StudySpec& s, const std::string& key, const Point& p) {
+  const BondConvention& bc = s.bond_convention;
+  return key == "bond"    ? (p.by_bond ? p.value : bc.bond(p.value, p.rho))
+         : key == "gamma" ? (p.by_bond ? bc.gamma(p.value, p.rho) : p.value)
+         : key == "rho_p" ? p.rho
+                          : p.v;
+}
+
+// The value of a scene key in a point, as TOML text: its setting's, else the base scene's.
+std::optional<std::string> scene_value_of(const ReplicaMatch& m, const Point& p) {
+  for (const SceneSetting* x : p.settings)
+    if (x->key == m.key) return x->value;
+  return m.unset;
+}
+
+// Whether value k of a match matches the point.
+bool value_matches(const StudySpec& s, const ReplicaMatch& m, std::size_t k, const Point& p) {
+  if (m.values.empty()) return same_number(quantity_of(s, m.key, p), m.numbers[k]);
+  const std::optional<std::string> v = scene_value_of(m, p);
+  return v && same_value(*parsed_value(*v).get("v"), *parsed_value(m.values[k]).get("v"));
+}
+bool rule_matches(const StudySpec& s, const ReplicaRule& rule, const Point& p) {
+  return std::all_of(rule.matches.begin(), rule.matches.end(), [&](const ReplicaMatch& m) {
+    const std::size_t n = m.values.empty() ? m.numbers.size() : m.values.size();
+    for (std::size_t k = 0; k < n; ++k)
+      if (value_matches(s, m, k, p)) return true;
+    return false;
+  });
+}
+// A point's replicas: its own, raised to the count of every rule it matches.
+int replicas_of(const StudySpec& s, const Point& p) {
+  int n = p.replicas;
+  for (const ReplicaRule& rule : s.replica_rules)
+    if (rule_matches(s, rule, p)) n = std::max(n, rule.count);
+  return n;
+}
+
+// The runs without the [[study.replicas]] rules, from the sizes of the sweep.
+double product_run_count(const StudySpec& s) {
+  bool product = !s.bond.empty() || !s.gamma.empty();
+  bool linked_replicas = false;
+  for (const SweepAxis& a : s.axes) {
+    product = product || !a.bond.empty() || !a.gamma.empty();
+    linked_replicas = linked_replicas || !a.replicas.empty();
+  }
+  double runs = 0;
+  if (product) {
+    runs = linked_replicas ? 1.0 : static_cast<double>(s.replicas);
+    for (const auto* v : {s.bond.empty() ? &s.gamma : &s.bond, &s.rho_p, &s.v_shear})
+      if (!v->empty()) runs *= static_cast<double>(v->size());
+    for (const SweepAxis& a : s.axes)
+      runs *= a.replicas.empty() ? static_cast<double>(a.size)
+                                 : std::accumulate(a.replicas.begin(), a.replicas.end(), 0.0);
+  }
+  for (const SweepPoint& p : s.points) runs += p.replicas;
+  return runs;
+}
+
+// [[study.replicas]]: read after the sweep, whose axes and points its keys must name; each rule
+// and each of its values must match a point.
+std::vector<ReplicaRule> replica_rules(const StudySpec& s, const Reader& st, const std::string& path) {
+  std::vector<ReplicaRule> rules;
+  const std::vector<const toml::table*> tables = tables_of(st, "replicas");
+  if (tables.empty()) return rules;
+  Keys known{"count", "bond", "gamma", "rho_p", "v_shear"};
+  for (const std::string& k : s.scene_keys) known.push_back(k);
+  const std::vector<Point> points = points_of(s);
+  for (std::size_t q = 0; q < tables.size(); ++q) {
+    const toml::table& t = *tables[q];
+    ReplicaRule rule;
+    rule.label = fmt::format("study.replicas[{}]", q);
+    Keys own;
+    for (auto&& [k, v] : t) own.push_back(k.str());
+    const Reader r(t, rule.label, "[[study.replicas]]", own, path);
+    rule.at = r.where();
+    for (const Leaf& leaf : leaves_in_file_order(t)) {
+      const std::string label = rule.label + "." + leaf.key;
+      const std::string key = normalised_key(leaf.key);
+      if (key == "count") {
+        const auto i = leaf.value->as_integer();
+        if (!i || !kReplicas.contains(static_cast<double>(i->get())))
+          fail_at(*leaf.value, path, label,
+                  fmt::format("expected an integer{} (the replicas of the points it matches), got {}",
+                              kReplicas.text(), i ? show(*leaf.value) : type_name(*leaf.value)));
+        rule.count = static_cast<int>(i->get());
+        continue;
+      }
+      if (std::find(known.begin(), known.end(), key) == known.end())
+        fail_at(*leaf.name, path, label,
+                fmt::format("'{}' is not a sweep axis: expected count and any of bond, gamma, rho_p, "
+                            "v_shear{}{}{}",
+                            leaf.key, s.scene_keys.empty() ? "" : " and the swept scene keys (",
+                            s.scene_keys.empty() ? std::string() : join(s.scene_keys),
+                            s.scene_keys.empty() ? "" : ")") +
+                    did_you_mean(key, known));
+      ReplicaMatch m;
+      m.key = key;
+      const bool quantity = key == "bond" || key == "gamma" || key == "rho_p" || key == "v_shear";
+      // As the scene columns have it: the resolved value, else the study.set override's.
+      if (!quantity) {
+        std::optional<std::string> v = canonical_value(canonical_scene(s.base_scene), s.base_scene, key);
+        for (auto o = s.set.rbegin(); !v && o != s.set.rend(); ++o) {
+          const auto eq = o->find('=');
+          if (eq != std::string::npos && normalised_key(trim(std::string_view(*o).substr(0, eq))) == key)
+            v = trim(std::string_view(*o).substr(eq + 1));
+        }
+        if (v) m.unset = override_value_text(*v);
+      }
+      // The alternatives: an array of them, unless the key's own values are arrays (then an array
+      // of arrays is).
+      bool array_valued = false;
+      if (!quantity)
+        for (const Point& p : points)
+          if (const auto v = scene_value_of(m, p)) array_valued = array_valued || parsed_value(*v).get("v")->is_array();
+      const toml::array* a = leaf.value->as_array();
+      const bool list = a && (!array_valued || (!a->empty() && std::all_of(a->begin(), a->end(), [](const toml::node& e) {
+                                                   return e.is_array();
+                                                 })));
+      if (list && a->empty())
+        fail_at(*leaf.value, path, label, "expected a value or a non-empty array of values to match");
+      const std::size_t n = list ? a->size() : 1;
+      for (std::size_t k = 0; k < n; ++k) {
+        const toml::node& e = list ? *a->get(k) : *leaf.value;
+        const std::string at = at_of(e, path), value_label = list ? fmt::format("{}[{}]", label, k) : label;
+        if (quantity) {
+          const Range range = key == "bond" || key == "gamma" ? kNonNegative : kPositive;
+          m.numbers.push_back(no_negative_zero(r.to_number(e, list ? fmt::format("{}[{}]", leaf.key, k) : leaf.key, range)));
+        } else {
+          m.values.push_back(toml_value_text(e));
+        }
+        m.at.push_back(at);
+        m.labels.push_back(value_label);
+      }
+      rule.matches.push_back(std::move(m));
+    }
+    if (!t.get("count")) r.missing("count", " (the replicas of the points it matches)");
+    if (rule.matches.empty())
+      throw InputError(fmt::format("{}: {}: expected the points to match, e.g. gamma = [0, 0.16] (the whole "
+                                   "sweep's replicas are sweep.replicas)",
+                                   rule.at, rule.label));
+    // Every value names a point, and the rule as a whole matches one.
+    for (const ReplicaMatch& m : rule.matches)
+      for (std::size_t k = 0; k < m.at.size(); ++k) {
+        const bool some = std::any_of(points.begin(), points.end(), [&](const Point& p) { return value_matches(s, m, k, p); });
+        if (!some) {
+          std::vector<std::string> seen;  // the axis's values, for the message
+          for (const Point& p : points) {
+            std::string v;
+            if (m.values.empty()) {
+              v = fmt::format("{:.6g}", quantity_of(s, m.key, p));
+            } else {
+              v = scene_value_of(m, p).value_or("");
+            }
+            if (!v.empty() && std::find(seen.begin(), seen.end(), v) == seen.end()) seen.push_back(v);
+          }
+          throw InputError(fmt::format("{}: {}: {} matches no point of the sweep (its {}: {})", m.at[k], m.labels[k],
+                                       m.values.empty() ? fmt::format("{}", m.numbers[k]) : m.values[k], m.key,
+                                       seen.empty() ? std::string("none") : join(seen)));
+        }
+      }
+    if (std::none_of(points.begin(), points.end(), [&](const Point& p) { return rule_matches(s, rule, p); }))
+      throw InputError(fmt::format("{}: {}: matches no point of the sweep: no point has all of its values together",
+                                   rule.at, rule.label));
+    rules.push_back(std::move(rule));
+  }
+  return rules;
 }
 
 }  // namespace
@@ -706,31 +966,24 @@ StudySpec parse_study(const std::string& text, const std::string& path,
     s.points.push_back(p);
   }
   if (!product && s.points.empty()) sw.missing("bond", " (or 'gamma', or [[sweep.point]] tables)");
-  const double runs = run_count(s);
-  if (runs > kMaxRuns)
-    throw InputError(fmt::format("{}: sweep: expected at most {:g} runs, got {:g}", s.sweep_at,
-                                 kMaxRuns, runs));
+  // Without the rules, the sweep's size bounds the runs from below; the points are only listed
+  // (for the rules) once that is within the limit.
+  auto check_runs = [&](double runs) {
+    if (runs > kMaxRuns)
+      throw InputError(fmt::format("{}: sweep: expected at most {:g} runs, got {:g}", s.sweep_at, kMaxRuns, runs));
+  };
+  check_runs(product_run_count(s));
+  s.replica_rules = replica_rules(s, st, path);
+  check_runs(run_count(s));
   return s;
 }
 
 double run_count(const StudySpec& s) {
-  bool product = !s.bond.empty() || !s.gamma.empty();
-  bool linked_replicas = false;
-  for (const SweepAxis& a : s.axes) {
-    product = product || !a.bond.empty() || !a.gamma.empty();
-    linked_replicas = linked_replicas || !a.replicas.empty();
-  }
-  double runs = 0;
-  if (product) {
-    runs = linked_replicas ? 1.0 : static_cast<double>(s.replicas);
-    for (const auto* v : {s.bond.empty() ? &s.gamma : &s.bond, &s.rho_p, &s.v_shear})
-      if (!v->empty()) runs *= static_cast<double>(v->size());
-    for (const SweepAxis& a : s.axes)
-      runs *= a.replicas.empty() ? static_cast<double>(a.size)
-                                 : std::accumulate(a.replicas.begin(), a.replicas.end(), 0.0);
-  }
-  for (const SweepPoint& p : s.points) runs += p.replicas;
-  return runs;
+  const double runs = product_run_count(s);
+  if (s.replica_rules.empty() || runs > kMaxRuns) return runs;
+  double n = 0;
+  for (const Point& p : points_of(s)) n += replicas_of(s, p);
+  return n;
 }
 
 std::vector<RunPlan> enumerate_runs(const StudySpec& s) {
@@ -742,52 +995,9 @@ std::vector<RunPlan> enumerate_runs(const StudySpec& s) {
     std::vector<const SceneSetting*> settings;  // in the order they are applied
   };
   std::vector<Candidate> candidates;
-  bool product = !s.bond.empty() || !s.gamma.empty();
-  for (const SweepAxis& a : s.axes) product = product || !a.bond.empty() || !a.gamma.empty();
-  if (product) {
-    // The axes as an odometer, the first one outermost; without axes, one pass.
-    std::vector<std::size_t> at(s.axes.size(), 0);
-    for (;;) {
-      std::optional<double> bond, gamma, rho, v;
-      std::optional<int> replicas;
-      std::vector<const SceneSetting*> settings;
-      for (std::size_t d = 0; d < s.axes.size(); ++d) {
-        const SweepAxis& a = s.axes[d];
-        const std::size_t k = at[d];
-        if (!a.bond.empty()) bond = a.bond[k];
-        if (!a.gamma.empty()) gamma = a.gamma[k];
-        if (!a.rho_p.empty()) rho = a.rho_p[k];
-        if (!a.v_shear.empty()) v = a.v_shear[k];
-        if (!a.replicas.empty()) replicas = a.replicas[k];
-        for (const SceneSetting& x : a.values[k]) settings.push_back(&x);
-      }
-      const bool by_bond = bond || !s.bond.empty();
-      const std::vector<double> xs = bond    ? std::vector<double>{*bond}
-                                     : gamma ? std::vector<double>{*gamma}
-                                     : by_bond ? s.bond
-                                               : s.gamma;
-      const std::vector<double> rhos = rho ? std::vector<double>{*rho} : s.rho_p;
-      const std::vector<double> vs = v ? std::vector<double>{*v} : s.v_shear;
-      const int n = replicas.value_or(s.replicas);
-      for (double x : xs)
-        for (double r : rhos)
-          for (double w : vs)
-            for (int q = 0; q < n; ++q)
-              candidates.push_back({s.sweep_at, "sweep", by_bond, x, r, w, q, settings});
-      std::ptrdiff_t d = static_cast<std::ptrdiff_t>(s.axes.size()) - 1;
-      while (d >= 0 && ++at[static_cast<std::size_t>(d)] == s.axes[static_cast<std::size_t>(d)].size)
-        at[static_cast<std::size_t>(d--)] = 0;
-      if (d < 0) break;
-    }
-  }
-  for (std::size_t k = 0; k < s.points.size(); ++k) {
-    const SweepPoint& p = s.points[k];
-    std::vector<const SceneSetting*> settings;
-    for (const SceneSetting& x : p.set) settings.push_back(&x);
-    for (int r = 0; r < p.replicas; ++r)
-      candidates.push_back({p.at, fmt::format("sweep.point[{}]", k), p.bond.has_value(),
-                            p.bond ? *p.bond : *p.gamma, p.rho_p, p.v_shear, r, settings});
-  }
+  for (const Point& p : points_of(s))
+    for (int q = 0, n = replicas_of(s, p); q < n; ++q)
+      candidates.push_back({p.at, p.origin, p.by_bond, p.value, p.rho, p.v, q, p.settings});
 
   const BondConvention& bc = s.bond_convention;
   const std::string m = "material." + s.material + ".";

@@ -14,6 +14,10 @@
 //   order = "longest_first"         # or "plan": the order `study run` starts runs in (default
 //                                   # longest_first: the campaign does not end on one long run;
 //                                   # plan: the enumeration order, e.g. the cheap cells first)
+//   [[study.replicas]]              # optional: more replicas (seeds) for some points only
+//   gamma = [0, 0.16]               # the match: bond, gamma, rho_p, v_shear and the swept scene
+//   v_shear = 0.16                  # keys, each a value or an array of values (any of them);
+//   count = 3                       # count: the replicas of every point that matches them all
 //   [study.bond_convention]         # optional; these are the defaults
 //   diameter = "mean"               # d_p: (diameter_min + diameter_max)/2 of [cell], or the mean
 //                                   # diameter of the material's particles; or a number in m
@@ -34,6 +38,19 @@
 //   gamma = 0.07                    # replicas default to the base's and the sweep's; scene
 //   rho_p = 850                     # keys of their own in set = ["PATH=VALUE", ...] (not the
 //   set = ["cell.size_dp=[10, 41, 25]"]  # product's scene axes: a point runs the base with set)
+//   replicas = 3                    # this point's replicas
+//
+// Replicas of some points only: a point (of the product or a [[sweep.point]]) runs the replicas
+// its sweep, linked table or point gives, raised to the count of each [[study.replicas]] rule it
+// matches (the largest; a rule never lowers them, so adding one only adds runs). A rule matches a
+// point when each of its keys does: bond, gamma (both resolved by the Bond convention, whichever
+// the sweep gives), rho_p and v_shear by value, a scene key by the value its axis or the point's
+// set gives it (a point that does not set it has the base scene's value, as `study plan` shows). Numbers match within kMatchTolerance (0.1 %:
+// bond = 17.13 matches the Bo of 17.1286 that gamma = 0.16 N/m gives at 2000 kg/m^3); an array
+// is a list of values to match any of, except for a scene key whose values are arrays (cell.size_dp
+// = [10, 41, 25] is one value; [[10, 41, 25], [10, 80, 25]] two). Refused: a key that is not one
+// of these (a scene key no axis or point sets), a rule without a match or without count, a count
+// outside [1, 10000], a value that matches no point, and a rule that matches no point.
 //
 // The product: the scene axes and linked tables outermost, in the order the file gives them
 // (the first one outermost), then bond or gamma, rho_p, v_shear (those not linked), replicas
@@ -108,6 +125,25 @@ struct SweepPoint {
   std::string at;  // "file:line:column" of the table, for messages
 };
 
+// One [[study.replicas]] rule: the points that match every key get at least `count` replicas.
+struct ReplicaMatch {
+  std::string key;                  // "bond", "gamma", "rho_p", "v_shear" or a scene key
+  std::vector<double> numbers;      // bond, gamma, rho_p, v_shear: the values to match
+  std::vector<std::string> values;  // a scene key: the values as TOML text
+  std::optional<std::string> unset;  // a scene key: the base scene's value (TOML), of the points
+                                     // that do not set it
+  std::vector<std::string> at;      // "file:line:column" of each value
+  std::vector<std::string> labels;  // the study key of each value: "study.replicas[0].gamma[1]"
+};
+struct ReplicaRule {
+  int count = 1;
+  std::vector<ReplicaMatch> matches;
+  std::string at;     // "file:line:column" of the table
+  std::string label;  // "study.replicas[0]"
+};
+// Relative tolerance of a number in a [[study.replicas]] match.
+inline constexpr double kMatchTolerance = 1e-3;
+
 // One axis of the product beside bond/gamma, rho_p, v_shear and replicas: a [sweep.scene] key
 // (one member) or a [[sweep.linked]] table (its members vary together). Value k of the axis is
 // element k of every member.
@@ -145,6 +181,7 @@ struct StudySpec {
   std::vector<double> rho_p, v_shear;  // resolved: [rho_base], [v_base] when not given
   int replicas = 1;
   std::vector<SweepPoint> points;
+  std::vector<ReplicaRule> replica_rules;  // [[study.replicas]], in file order
   // Scene axes and linked tables, outermost first. Without them the product is what it was
   // before scene axes existed: the same runs, in the same order, with the same ids.
   std::vector<SweepAxis> axes;
@@ -195,12 +232,14 @@ struct RunPlan {
   double estimated_particle_steps = 0;
 };
 
-// The number of runs enumerate_runs makes (before the check for runs that are the same).
+// The number of runs enumerate_runs makes (before the check for runs that are the same); with
+// [[study.replicas]] rules and a product of more than 100000 points, the runs without the rules
+// (a lower bound).
 double run_count(const StudySpec& spec);
 
 // Every run of the study: the product (outermost the scene axes and linked tables, then bond or
 // gamma, then rho_p, then v_shear, then the replicas), then the explicit points in file order with
-// their replicas. A run's overrides are study.set, its scene settings (axes or the point's set),
+// their replicas (each point's as raised by the [[study.replicas]] rules it matches). A run's overrides are study.set, its scene settings (axes or the point's set),
 // then the sweep's material, speed, damping and seed keys. A run whose resolved scene (id) equals
 // an earlier one's is an InputError naming both; a run whose scene does not resolve is one located
 // at the scene setting the scene reader complained about (else at the run's first setting, or at

@@ -251,6 +251,17 @@ scene "scene: particle ids too sparse" drop.toml "id = 1" "id = 100000" \
   "wetdem: v.toml:21:6: particle.id: expected ids spread over at most 4 N + 1024 = 1032 values for N = 2 particles, got ids from 0 to 100000"
 scene "scene: TOML syntax error" drop.toml "density = 2000" "density = = 2000" \
   "wetdem: v.toml:8:11: TOML syntax error: Error while parsing value: could not determine value type"
+# A shear time as the walls' relative displacement: one form of it, and only in a cell.
+scene "scene: a duration and a shear displacement" cell.toml "[simulation]
+duration = 0.001" "[simulation]
+duration = 0.001
+shear_displacement_dp = 1" \
+  "wetdem: v.toml:3:25: simulation.shear_displacement_dp: give either duration or shear_displacement_dp, not both"
+scene "scene: a shear displacement without a cell" drop.toml "duration = 0.001" "shear_displacement = 0.001" \
+  "wetdem: v.toml:3:22: simulation.shear_displacement: needs a [cell]: a shear time given as a displacement is the time the cell's walls (at -V/2 and +V/2) take to move that far against each other"
+scene "scene: --set of the field windows in d_p without a cell" drop.toml "" "" \
+  "wetdem: --set output.snapshots.times_dp=[1]: output.snapshots.times_dp: needs a [cell]: a shear time given as a displacement is the time the cell's walls (at -V/2 and +V/2) take to move that far against each other" \
+  --set "output.snapshots.times_dp=[1]"
 scene "scene: --set of an unknown key" drop.toml "" "" \
   "wetdem: --set material.glass.densty=1: unknown key 'densty' in [[material]] (did you mean 'density'?)" \
   --set material.glass.densty=1
@@ -395,6 +406,28 @@ set = [\"cell.walls=flat\"]
 gamma = 0.02
 set = [\"cell.walls = flat\"]" \
   "wetdem: s.toml:10:1: sweep.point\[1\]: the run (Bo = *, gamma = 0.02 N/m, rho_p = 2000 kg/m^3, v_shear = 0.016 m/s, replica 0, cell.walls = \"flat\") is the same run [0-9a-f]* as sweep.point\[0\] (*) at s.toml:7:1: remove one of them"
+# Replicas of some points: each rule's values and the rule as a whole match a point, a count of at
+# least 1, only the sweep's axes.
+study "study: replicas of a point the sweep does not have" 'base = "cell.toml"' 'base = "cell.toml"
+[[study.replicas]]
+gamma = [0.02, 0.03]
+count = 2' \
+  "wetdem: s.toml:5:16: study.replicas[0].gamma[1]: 0.03 matches no point of the sweep (its gamma: 0, 0.02)"
+study "study: replicas at a density the sweep does not have" 'base = "cell.toml"' 'base = "cell.toml"
+[[study.replicas]]
+gamma = 0.02
+rho_p = 850
+count = 2' "wetdem: s.toml:6:9: study.replicas[0].rho_p: 850 matches no point of the sweep (its rho_p: 2000)"
+study "study: a replica count of 0" 'base = "cell.toml"' 'base = "cell.toml"
+[[study.replicas]]
+gamma = 0.02
+count = 0' \
+  "wetdem: s.toml:6:9: study.replicas[0].count: expected an integer in [1, 10000] (the replicas of the points it matches), got 0"
+study "study: replicas matched by a key that is not swept" 'base = "cell.toml"' 'base = "cell.toml"
+[[study.replicas]]
+"cell.walls" = "flat"
+count = 2' \
+  "wetdem: s.toml:5:1: study.replicas[0].cell.walls: 'cell.walls' is not a sweep axis: expected count and any of bond, gamma, rho_p, v_shear"
 study "study: runs that record nothing the analysis uses" 'base = "cell.toml"' 'base = "bare.toml"' \
   "wetdem: s.toml:1:1: study: the runs record nothing the analysis uses: no [output.series] (A/A0, the surface) and no [output.fields] (band phi, Bo_loc, the Bo_c fit); add them to the base scene bare.toml or to study.set (configs/README.md)"
 expect "study: plan of runs that record nothing" \

@@ -8,6 +8,7 @@
 #include <cmath>
 #include <filesystem>
 #include <fstream>
+#include <map>
 #include <set>
 #include <string>
 #include <vector>
@@ -613,6 +614,163 @@ v_shear = [0.016, 0.16]
   }
 }
 
+// Replicas of some points only ([[study.replicas]]): each rule raises the replicas of the points
+// that match all its keys (bond within 0.1 %, a scene key by its axis value or the base's), a
+// point's own replicas included; replica r has seed 1 + r; replica 0 of every point is the run the
+// study makes without the rules (the same id).
+TEST(Study, ReplicasOfSomePoints) {
+  const std::string sweep = R"([sweep]
+gamma = [0, 0.08, 0.16]
+v_shear = [0.016, 0.16]
+[[sweep.linked]]
+"cell.size_dp" = [[10, 12, 12], [10, 16, 12]]
+[[sweep.point]]
+gamma = 0.068
+rho_p = 850
+replicas = 2
+)";
+  const std::string head = R"([study]
+name = "rep"
+base = "{base}"
+set = ["simulation.duration=0.1"]
+)";
+  StudyFile plain(head + sweep), ruled(head + R"(
+[[study.replicas]]            # the dry and the most cohesive: 3 seeds
+gamma = [0, 0.16]
+count = 3
+[[study.replicas]]            # Bo = 17.13 (gamma 0.16 at 2000, 0.068 at 850) at the fast shear
+bond = 17.13
+v_shear = 0.16
+count = 4
+[[study.replicas]]            # never lowers: the point keeps its 2
+rho_p = 850
+count = 1
+[[study.replicas]]            # the base's cell (the point's: it does not set it)
+"cell.size_dp" = [10, 12, 12]
+rho_p = 850
+count = 5
+)" + sweep);
+  const StudySpec s = load_study(ruled.path());
+  ASSERT_EQ(s.replica_rules.size(), 4u);
+  EXPECT_EQ(s.replica_rules[1].matches[0].numbers, std::vector<double>{17.13});
+  const auto runs = enumerate_runs(s);
+  const auto base = enumerate_runs(load_study(plain.path()));
+  ASSERT_EQ(base.size(), 14u);  // 3 x 2 x 2 + 2
+  // Per cell: gamma 0 (3 at both speeds), 0.08 (1, 1), 0.16 (3 slow, 4 fast); the point: 5.
+  ASSERT_EQ(runs.size(), 2u * (3 + 3 + 1 + 1 + 3 + 4) + 5);
+  EXPECT_EQ(run_count(s), static_cast<double>(runs.size()));
+  std::map<std::string, int> replicas;  // gamma, V, Ly -> runs
+  std::map<std::string, std::string> first;
+  for (std::size_t k = 0; k < runs.size(); ++k) {
+    const RunPlan& r = runs[k];
+    const std::string point = fmt::format("{} {} {} {}", r.gamma, r.rho_p, r.v_shear, r.scene.cell->size_dp[1]);
+    EXPECT_EQ(r.replica, replicas[point]++) << k;  // 0, 1, ... next to each other
+    EXPECT_EQ(r.seed, 1u + static_cast<unsigned>(r.replica)) << k;
+    if (r.replica == 0) first[point] = r.id;
+  }
+  EXPECT_EQ(replicas.at(fmt::format("{} {} {} {}", 0.0, 2000.0, 0.016, 12.0)), 3);
+  EXPECT_EQ(replicas.at(fmt::format("{} {} {} {}", 0.08, 2000.0, 0.16, 16.0)), 1);
+  EXPECT_EQ(replicas.at(fmt::format("{} {} {} {}", 0.16, 2000.0, 0.016, 16.0)), 3);
+  EXPECT_EQ(replicas.at(fmt::format("{} {} {} {}", 0.16, 2000.0, 0.16, 12.0)), 4);
+  EXPECT_EQ(replicas.at(fmt::format("{} {} {} {}", 0.068, 850.0, 0.016, 12.0)), 5);
+  // Replica 0 of each point is the run without the rules, in the same order.
+  std::vector<std::string> zeros;
+  for (const RunPlan& r : runs)
+    if (r.replica == 0) zeros.push_back(r.id);
+  ASSERT_EQ(zeros.size(), 13u);
+  std::size_t z = 0;
+  for (const RunPlan& r : base)
+    if (r.replica == 0) {
+      EXPECT_EQ(r.id, zeros[z++]);
+    }
+  EXPECT_EQ(base.back().replica, 1);  // the point's own second replica ...
+  EXPECT_EQ(base.back().id, runs[runs.size() - 4].id);  // ... is the same run with the rules
+}
+
+TEST(Study, ReplicaRulesBadInput) {
+  auto error = [](const std::string& rule) {
+    StudyFile f("[study]\nname = \"x\"\nbase = \"{base}\"\n" + rule +
+                "[sweep]\ngamma = [0, 0.16]\n[[sweep.linked]]\n\"cell.size_dp\" = [[10, 12, 12], [10, 16, 12]]\n");
+    std::string e = error_of(f.path());
+    if (e.find(f.path()) == 0) e.replace(0, f.path().size(), "study.toml");
+    return e;
+  };
+  EXPECT_EQ(error("[[study.replicas]]\ngamma = 0.16\ncount = 3\n"), "no error");
+  EXPECT_EQ(error("[[study.replicas]]\ngamma = [0, 0.17]\ncount = 3\n"),
+            "study.toml:5:13: study.replicas[0].gamma[1]: 0.17 matches no point of the sweep (its gamma: 0, 0.16)");
+  EXPECT_EQ(error("[[study.replicas]]\nbond = 17.2\ncount = 3\n"),
+            "study.toml:5:8: study.replicas[0].bond: 17.2 matches no point of the sweep (its bond: 0, 17.1286)");
+  EXPECT_EQ(error("[[study.replicas]]\ngamma = 0.16\ncount = 0\n"),
+            "study.toml:6:9: study.replicas[0].count: expected an integer in [1, 10000] (the replicas of the "
+            "points it matches), got 0");
+  EXPECT_EQ(error("[[study.replicas]]\ngamma = 0.16\n"),
+            "study.toml:4:1: [[study.replicas]]: missing required key 'count' (the replicas of the points it "
+            "matches)");
+  EXPECT_EQ(error("[[study.replicas]]\ncount = 2\n"),
+            "study.toml:4:1: study.replicas[0]: expected the points to match, e.g. gamma = [0, 0.16] (the whole "
+            "sweep's replicas are sweep.replicas)");
+  EXPECT_EQ(error("[[study.replicas]]\n\"cell.walls\" = \"flat\"\ncount = 2\n"),
+            "study.toml:5:1: study.replicas[0].cell.walls: 'cell.walls' is not a sweep axis: expected count and "
+            "any of bond, gamma, rho_p, v_shear and the swept scene keys (cell.size_dp)");
+  EXPECT_EQ(error("[[study.replicas]]\nrho = 2000\ncount = 2\n"),
+            "study.toml:5:1: study.replicas[0].rho: 'rho' is not a sweep axis: expected count and any of bond, "
+            "gamma, rho_p, v_shear and the swept scene keys (cell.size_dp) (did you mean 'rho_p'?)");
+  EXPECT_EQ(error("[[study.replicas]]\ncell.size_dp = [10, 12, 13]\ncount = 2\n"),
+            "study.toml:5:16: study.replicas[0].cell.size_dp: [10, 12, 13] matches no point of the sweep (its "
+            "cell.size_dp: [10, 12, 12], [10, 16, 12])");
+  // An array of arrays: any of them; each must match.
+  EXPECT_EQ(error("[[study.replicas]]\n\"cell.size_dp\" = [[10, 16, 12], [10, 12, 12]]\ncount = 2\n"), "no error");
+  EXPECT_EQ(error("[[study.replicas]]\nv_shear = 0.16\ncount = 2\n"),
+            "study.toml:5:11: study.replicas[0].v_shear: 0.16 matches no point of the sweep (its v_shear: 0.016)");
+  // Each value matches some point, the two together none.
+  StudyFile apart(R"([study]
+name = "x"
+base = "{base}"
+[[study.replicas]]
+gamma = 0.16
+v_shear = 0.16
+count = 2
+[sweep]
+gamma = [0]
+v_shear = [0.016, 0.16]
+[[sweep.point]]
+gamma = 0.16
+)");
+  EXPECT_EQ(error_of(apart.path()), apart.path() + ":4:1: study.replicas[0]: matches no point of the sweep: no "
+                                                   "point has all of its values together");
+  // A table of the study file, not a --set value.
+  StudyFile f("[study]\nname = \"x\"\nbase = \"{base}\"\n[sweep]\ngamma = [0]\n");
+  EXPECT_EQ(error_of(f.path(), {"study.replicas=3"}),
+            "--set study.replicas=3: study.replicas is a table of the study file, not a value: give it there");
+}
+
+// Equal strain over a V sweep: one displacement in study.set gives each speed its own duration
+// and windows (the base scene's in s are replaced), in the inverse ratio of the speeds.
+TEST(Study, ShearDisplacementOverASpeedSweep) {
+  StudyFile f(R"([study]
+name = "strain"
+base = "{base}"
+set = ["simulation.shear_displacement_dp=20", "output.fields.every_dp=0.5",
+       "output.fields.window_dp=[10, 20]", "output.series.every_dp=0.25"]
+[sweep]
+gamma = [0]
+v_shear = [0.016, 0.16]
+)");
+  const auto runs = enumerate_runs(load_study(f.path()));
+  ASSERT_EQ(runs.size(), 2u);
+  const double d_p = 1.035e-3;  // configs/ci.toml: (0.83 + 1.24)/2 mm
+  for (const RunPlan& r : runs) {
+    EXPECT_NEAR(r.scene.duration, 20 * d_p / r.v_shear, 1e-15) << r.v_shear;
+    EXPECT_NEAR(r.scene.series->every, 0.25 * d_p / r.v_shear, 1e-15) << r.v_shear;
+    EXPECT_EQ(r.scene.fields->windows[0][1], r.scene.duration) << r.v_shear;
+  }
+  EXPECT_NEAR(runs[0].scene.duration / runs[1].scene.duration, 0.16 / 0.016, 1e-13);
+  EXPECT_NEAR(runs[0].scene.fields->windows[0][0] / runs[1].scene.fields->windows[0][0], 10.0, 1e-13);
+  EXPECT_NEAR(runs[0].scene.fields->every / runs[1].scene.fields->every, 10.0, 1e-13);
+  // Longer in time at the slow speed: the cost estimate follows.
+  EXPECT_GT(runs[0].shear_steps, runs[1].shear_steps);
+}
+
 // An explicit point with scene settings of its own; its key is a column of every run (the product
 // shows the base's value there).
 TEST(Study, PointWithSceneSettings) {
@@ -868,6 +1026,20 @@ TEST(Canonical, AnySingleChangeIsANewId) {
 // function of the scene's input only (the same with -O0 and with -march=native, which changes the
 // last bits of the generated bed). It changes, deliberately, when the canonical form changes (then
 // increase kCanonicalVersion and update this string) or when configs/ci.toml changes.
+// The id depends on the resolved seconds only: a shear time given as a wall displacement is the
+// same run as its time in s. 0.016 m at the CI cell's 0.016 m/s is its 1 s; 0.0008 m is 0.05 s
+// (both exact in binary: the same double as the decimal time).
+TEST(Canonical, DisplacementOrSecondsIsTheSameRun) {
+  const std::string seconds = run_id(load_scene(ci_scene(), {"output.snapshots.times=[0.05, 1]"}));
+  EXPECT_EQ(run_id(load_scene(ci_scene(), {"simulation.shear_displacement=0.016", "output.snapshots.times_m=[0.0008, 0.016]"})),
+            seconds);
+  EXPECT_EQ(run_id(load_scene(ci_scene(), {"simulation.shear_displacement=0.016"})), run_id(load_scene(ci_scene())));
+  // In d_p: the same physics however the number was written (1 s is 0.016 / 1.035e-3 d_p, whose
+  // product with d_p need not round back to 0.016: compare the resolved seconds' ids).
+  const Scene dp = load_scene(ci_scene(), {"simulation.shear_displacement_dp=10"});
+  EXPECT_EQ(run_id(dp), run_id(load_scene(ci_scene(), {fmt::format("simulation.duration={}", dp.duration)})));
+}
+
 TEST(Canonical, StableIdOfTheCiCell) {
   EXPECT_EQ(run_id(load_scene(ci_scene())), "97a8d774ac42d850");
 }
