@@ -129,9 +129,9 @@ int plan(const StudyOptions& o) {
   const std::vector<int> widths = column_widths(spec.scene_keys, rows);
   std::printf("study %s: %zu runs from %s\n", spec.name.c_str(), plans.size(), spec.base.c_str());
   std::printf("%s\n", spec.bond_convention.statement().c_str());
-  std::printf("%-16s %9s %10s %7s %7s%s %11s %6s %3s %9s %10s %9s  %s\n", "id", "Bo", "gamma", "rho_p", "V",
-              scene_header(spec.scene_keys, widths).c_str(), "A_n", "seed", "rep", "particles", "p-steps",
-              "core_s", "state");
+  std::printf("%-16s %9s %10s %7s %7s%s %11s %6s %3s %9s %10s %9s  %s\n", "id", "Bo", "gamma",
+              "rho_p", "V", scene_header(spec.scene_keys, widths).c_str(), "A_n", "seed", "rep",
+              "particles", "p-steps", "core_s", "state");
   double total = 0;
   for (std::size_t k = 0; k < plans.size(); ++k) {
     const RunPlan& p = plans[k];
@@ -139,10 +139,12 @@ int plan(const StudyOptions& o) {
     const auto kn = known.find(p.id);
     const std::string state = kn == known.end() ? "new" : kn->second;
     if (state != "done") total += seconds / 3600.0;
-    std::printf("%-16s %9.4f %10.5g %7.5g %7.4g%s %11.5g %6llu %3d %9lld %10.3g %9.3g  %s\n", p.id.c_str(),
-                p.bond, p.gamma, p.rho_p, p.v_shear, scene_cells(spec.scene_keys, widths, rows[k]).c_str(),
-                p.damping_an, static_cast<unsigned long long>(p.seed), p.replica,
-                static_cast<long long>(p.mobile_particles), p.estimated_particle_steps, seconds, state.c_str());
+    std::printf("%-16s %9.4f %10.5g %7.5g %7.4g%s %11.5g %6llu %3d %9lld %10.3g %9.3g  %s\n",
+                p.id.c_str(), p.bond, p.gamma, p.rho_p, p.v_shear,
+                scene_cells(spec.scene_keys, widths, rows[k]).c_str(), p.damping_an,
+                static_cast<unsigned long long>(p.seed), p.replica,
+                static_cast<long long>(p.mobile_particles), p.estimated_particle_steps, seconds,
+                state.c_str());
   }
   std::printf("estimated cost of the runs not done: %.3g core-hours at %.0e particle-steps/s per core "
               "(deposition counted at its max_duration, an upper bound); directory %s\n",

@@ -32,9 +32,9 @@ using namespace input;
 // The schema: the one list of keys that both the reader and --set check against.
 const Keys kTopKeys{"simulation", "domain", "material", "pair", "particle", "wall", "output", "cell"};
 const std::map<std::string_view, Keys> kTableKeys{
-    {"simulation", {"dt", "steps_per_collision", "duration", "shear_displacement",
-                    "shear_displacement_dp", "gravity", "periodic", "skin", "seed", "sort",
-                    "stop_when_stationary"}},
+    {"simulation",
+     {"dt", "steps_per_collision", "duration", "shear_displacement", "shear_displacement_dp",
+      "gravity", "periodic", "skin", "seed", "sort", "stop_when_stationary"}},
     {"simulation.stop_when_stationary", {"window", "window_m", "window_dp", "tolerance"}},
     {"domain", {"min", "max"}},
     {"material",
@@ -47,16 +47,18 @@ const std::map<std::string_view, Keys> kTableKeys{
     {"particle", {"id", "material", "radius", "position", "velocity", "angular_velocity", "fixed"}},
     {"wall", {"point", "normal", "velocity", "material", "rigid"}},
     {"output", {"trace", "series", "snapshots", "fields"}},
-    {"output.fields", {"cell_dp", "every", "every_m", "every_dp", "window", "window_m", "window_dp",
-                       "windows", "windows_m", "windows_dp"}},
+    {"output.fields",
+     {"cell_dp", "every", "every_m", "every_dp", "window", "window_m", "window_dp", "windows",
+      "windows_m", "windows_dp"}},
     {"output.series", {"every", "every_m", "every_dp", "bin_width_dp", "strips"}},
     {"output.snapshots", {"times", "times_m", "times_dp"}},
     {"cell",
      {"size_dp", "fill_height_dp", "packing_efficiency", "diameter_min", "diameter_max", "v_shear",
       "material", "walls", "seed", "deposition"}},
     // until_kinetic_energy: removed (refused with a message naming its replacements).
-    {"cell.deposition", {"max_duration", "until_rms_speed", "until_height_drift", "dt",
-                         "steps_per_collision", "until_kinetic_energy"}},
+    {"cell.deposition",
+     {"max_duration", "until_rms_speed", "until_height_drift", "dt", "steps_per_collision",
+      "until_kinetic_energy"}},
     {"output.trace", {"particle", "every"}},
 };
 
@@ -78,10 +80,13 @@ using ShearGroup = std::vector<ShearForm>;
 // one window or a list of them, in any of the three units).
 const std::map<std::string_view, std::vector<ShearGroup>> kShearForms{
     {"simulation",
-     {{{"duration", ShearUnit::s}, {"shear_displacement", ShearUnit::m}, {"shear_displacement_dp", ShearUnit::dp}}}},
+     {{{"duration", ShearUnit::s},
+       {"shear_displacement", ShearUnit::m},
+       {"shear_displacement_dp", ShearUnit::dp}}}},
     {"simulation.stop_when_stationary",
      {{{"window", ShearUnit::s}, {"window_m", ShearUnit::m}, {"window_dp", ShearUnit::dp}}}},
-    {"output.series", {{{"every", ShearUnit::s}, {"every_m", ShearUnit::m}, {"every_dp", ShearUnit::dp}}}},
+    {"output.series",
+     {{{"every", ShearUnit::s}, {"every_m", ShearUnit::m}, {"every_dp", ShearUnit::dp}}}},
     {"output.fields",
      {{{"every", ShearUnit::s}, {"every_m", ShearUnit::m}, {"every_dp", ShearUnit::dp}},
       {{"window", ShearUnit::s},
@@ -90,7 +95,8 @@ const std::map<std::string_view, std::vector<ShearGroup>> kShearForms{
        {"windows", ShearUnit::s},
        {"windows_m", ShearUnit::m},
        {"windows_dp", ShearUnit::dp}}}},
-    {"output.snapshots", {{{"times", ShearUnit::s}, {"times_m", ShearUnit::m}, {"times_dp", ShearUnit::dp}}}},
+    {"output.snapshots",
+     {{{"times", ShearUnit::s}, {"times_m", ShearUnit::m}, {"times_dp", ShearUnit::dp}}}},
 };
 
 // The group of table `schema` that `key` is a form of; null when it is not a shear time.
@@ -345,7 +351,9 @@ class SceneReader {
     // (shear_times()): a displacement needs its V and d_p.
     duration_ = shear_input(sim, "simulation", "duration");
     if (!duration_.node)
-      sim.missing("duration", cell_t_ ? " (or 'shear_displacement' in m or 'shear_displacement_dp' in d_p)" : "");
+      sim.missing(
+          "duration",
+          cell_t_ ? " (or 'shear_displacement' in m or 'shear_displacement_dp' in d_p)" : "");
     duration_.value = sim.to_number(*duration_.node, duration_.key, kPositive);
     s.gravity = sim.vec3("gravity", s.gravity);
     sim.triple("periodic", "booleans", [&](int k, const toml::node& e, const std::string& name) {
@@ -360,7 +368,8 @@ class SceneReader {
       StationaritySpec sp;
       stationary_window_ = shear_input(r, "simulation.stop_when_stationary", "window");
       if (stationary_window_.node)
-        stationary_window_.value = r.to_number(*stationary_window_.node, stationary_window_.key, kPositive);
+        stationary_window_.value =
+            r.to_number(*stationary_window_.node, stationary_window_.key, kPositive);
       sp.tolerance = r.number("tolerance", sp.tolerance, kPositive);
       s.stop_when_stationary = sp;
     }
@@ -643,7 +652,8 @@ class SceneReader {
         const auto& b = n->source().begin;
         const bool later = b.line != a.line ? b.line > a.line : b.column > a.column;
         r.fail(later ? *n : *in.node, later ? f.key : in.key,
-               fmt::format("give either {} or {}, not both", later ? in.key : f.key, later ? f.key : in.key));
+               fmt::format("give either {} or {}, not both", later ? in.key : f.key,
+                           later ? f.key : in.key));
       }
       in.node = n;
       in.key = f.key;
@@ -657,7 +667,8 @@ class SceneReader {
   }
   // x of the form `unit` in s: as given, or the displacement over V (m: x / V; d_p: x d_p / V).
   // n and key: the value, for messages.
-  double seconds(const Reader& r, const toml::node& n, std::string_view key, ShearUnit unit, double x) const {
+  double seconds(const Reader& r, const toml::node& n, std::string_view key, ShearUnit unit,
+                 double x) const {
     if (unit == ShearUnit::s) return x;
     const CellSpec& c = *s_.cell;
     if (!(c.v_shear > 0))
@@ -665,12 +676,14 @@ class SceneReader {
              fmt::format("a displacement needs cell.v_shear > 0 (the shear time is the walls' "
                          "relative displacement / V), got {:g}",
                          c.v_shear));
-    const double t = (unit == ShearUnit::m ? x : x * 0.5 * (c.diameter_min + c.diameter_max)) / c.v_shear;
+    const double t =
+        (unit == ShearUnit::m ? x : x * 0.5 * (c.diameter_min + c.diameter_max)) / c.v_shear;
     if (!std::isfinite(t) || (x > 0 && !(t > 0)))
-      r.fail(n, key,
-             fmt::format("expected a displacement of a finite, nonzero shear time, got {} at V = {:g} "
-                         "m/s, {:g} s",
-                         as_given(x, unit), c.v_shear, t));
+      r.fail(
+          n, key,
+          fmt::format("expected a displacement of a finite, nonzero shear time, got {} at V = {:g} "
+                      "m/s, {:g} s",
+                      as_given(x, unit), c.v_shear, t));
     return t;
   }
   // A number of the form `unit` as the messages show it: "2", "0.32 m", "300 d_p".
@@ -679,7 +692,8 @@ class SceneReader {
   }
   // ... and with its time in s: "300 d_p (1.94 s)".
   static std::string as_given(double x, ShearUnit unit, double t) {
-    return unit == ShearUnit::s ? fmt::format("{}", x) : fmt::format("{} ({:.6g} s)", as_given(x, unit), t);
+    return unit == ShearUnit::s ? fmt::format("{}", x)
+                                : fmt::format("{} ({:.6g} s)", as_given(x, unit), t);
   }
   static std::string_view unit_text(ShearUnit unit) {
     return unit == ShearUnit::s   ? "simulated (shear) time in s"
@@ -693,7 +707,8 @@ class SceneReader {
     const Reader sim = this->sim();
     s.duration = seconds(sim, *duration_.node, duration_.key, duration_.unit, duration_.value);
     if (s.stop_when_stationary && stationary_window_.node) {
-      const Reader r = sub(*sim.node("stop_when_stationary")->as_table(), "simulation.stop_when_stationary", false);
+      const Reader r = sub(*sim.node("stop_when_stationary")->as_table(),
+                           "simulation.stop_when_stationary", false);
       s.stop_when_stationary->window = seconds(r, *stationary_window_.node, stationary_window_.key,
                                                stationary_window_.unit, stationary_window_.value);
     }
@@ -720,7 +735,8 @@ class SceneReader {
       SeriesSpec ss;
       const ShearInput every = shear_input(r, "output.series", "every");
       if (!every.node) r.missing("every", " (or 'every_m' in m or 'every_dp' in d_p)");
-      ss.every = seconds(r, *every.node, every.key, every.unit, r.to_number(*every.node, every.key, kPositive));
+      ss.every = seconds(r, *every.node, every.key, every.unit,
+                         r.to_number(*every.node, every.key, kPositive));
       ss.bin_width_dp = r.number("bin_width_dp", ss.bin_width_dp, kPositive);
       ss.strips = static_cast<int>(r.maybe_integer("strips", Range{4, 100000, true, true}).value_or(50));
       // The surface profile's grid: strips x bins of bin_width_dp along x (engine/observers/surface.cpp).
@@ -743,7 +759,8 @@ class SceneReader {
       const toml::array* arr = in.node->as_array();
       if (!arr || arr->empty())
         r.fail(*in.node, in.key,
-               fmt::format("expected a non-empty array of times, each a {}, e.g. [0, 1.5]", unit_text(in.unit)));
+               fmt::format("expected a non-empty array of times, each a {}, e.g. [0, 1.5]",
+                           unit_text(in.unit)));
       SnapshotSpec sp;
       for (std::size_t k = 0; k < arr->size(); ++k) {
         const std::string key = fmt::format("{}[{}]", in.key, k);
@@ -770,32 +787,41 @@ class SceneReader {
       FieldsSpec fs;
       fs.cell_dp = r.number("cell_dp", fs.cell_dp, kPositive);
       const ShearInput every = shear_input(r, "output.fields", "every");
-      if (!every.node) r.missing("every", cell_t_ ? " (or 'every_m' in m or 'every_dp' in d_p)" : "");
-      fs.every = seconds(r, *every.node, every.key, every.unit, r.to_number(*every.node, every.key, kPositive));
+      if (!every.node)
+        r.missing("every", cell_t_ ? " (or 'every_m' in m or 'every_dp' in d_p)" : "");
+      fs.every = seconds(r, *every.node, every.key, every.unit,
+                         r.to_number(*every.node, every.key, kPositive));
       const ShearInput in = shear_input(r, "output.fields", "window");
       auto window = [&](const toml::node& n, const std::string& key) {
         const toml::array* a = n.as_array();
-        if (!a || a->size() != 2) r.fail(n, key, fmt::format("expected [t0, t1], a window of {}", unit_text(in.unit)));
+        if (!a || a->size() != 2)
+          r.fail(n, key, fmt::format("expected [t0, t1], a window of {}", unit_text(in.unit)));
         const double x0 = r.to_number(*a->get(0), key + "[0]", kNonNegative);
         const double x1 = r.to_number(*a->get(1), key + "[1]", kNonNegative);
         const double t0 = seconds(r, *a->get(0), key + "[0]", in.unit, x0);
         const double t1 = seconds(r, *a->get(1), key + "[1]", in.unit, x1);
         if (!(t1 > t0) || t1 > s.duration)
           r.fail(n, key,
-                 fmt::format("expected t0 < t1 <= simulation.duration = {} s, got [{}, {}]{}", s.duration,
-                             as_given(x0, in.unit), as_given(x1, in.unit),
-                             in.unit == ShearUnit::s ? "" : fmt::format(" = [{:.6g}, {:.6g}] s", t0, t1)));
+                 fmt::format(
+                     "expected t0 < t1 <= simulation.duration = {} s, got [{}, {}]{}", s.duration,
+                     as_given(x0, in.unit), as_given(x1, in.unit),
+                     in.unit == ShearUnit::s ? "" : fmt::format(" = [{:.6g}, {:.6g}] s", t0, t1)));
         fs.windows.push_back({t0, t1});
       };
       if (!in.node) {
-        r.missing("window", cell_t_ ? " (or 'windows'; in m or d_p: 'window_m', 'window_dp', 'windows_m', 'windows_dp')"
-                                    : " (or 'windows')");
+        r.missing(
+            "window",
+            cell_t_
+                ? " (or 'windows'; in m or d_p: 'window_m', 'window_dp', 'windows_m', 'windows_dp')"
+                : " (or 'windows')");
       } else if (!in.key.starts_with("windows")) {
         window(*in.node, std::string(in.key));
       } else {
         const toml::array* a = in.node->as_array();
-        if (!a || a->empty()) r.fail(*in.node, in.key, "expected a non-empty array of [t0, t1] windows");
-        for (std::size_t k = 0; k < a->size(); ++k) window(*a->get(k), fmt::format("{}[{}]", in.key, k));
+        if (!a || a->empty())
+          r.fail(*in.node, in.key, "expected a non-empty array of [t0, t1] windows");
+        for (std::size_t k = 0; k < a->size(); ++k)
+          window(*a->get(k), fmt::format("{}[{}]", in.key, k));
       }
       s.fields = fs;
       // The grid (engine/observers/fields.hpp) spans the domain in y and z.

@@ -26,7 +26,8 @@ using namespace input;
 const Keys kTopKeys{"study", "sweep"};
 const std::map<std::string_view, Keys> kTableKeys{
     {"study",
-     {"name", "base", "description", "set", "material", "damping", "order", "bond_convention", "replicas"}},
+     {"name", "base", "description", "set", "material", "damping", "order", "bond_convention",
+      "replicas"}},
     {"study.bond_convention", {"diameter", "gravity"}},
     {"sweep", {"bond", "gamma", "rho_p", "v_shear", "replicas", "scene", "linked", "point"}},
     {"sweep.point", {"bond", "gamma", "rho_p", "v_shear", "replicas", "set"}},
@@ -95,8 +96,9 @@ void apply_study_override(toml::table& root, const std::string& expr) {
   // Tables are written in the study file, not on a command line.
   if ((schema == "sweep" && (key == "point" || key == "scene" || key == "linked")) ||
       (schema == "study" && (key == "bond_convention" || key == "replicas")))
-    throw error(fmt::format("{}.{} is a table of the study file, not a value: give it there{}", schema,
-                            key, key == "bond_convention" ? " (or study.bond_convention.KEY=VALUE)" : ""));
+    throw error(
+        fmt::format("{}.{} is a table of the study file, not a value: give it there{}", schema, key,
+                    key == "bond_convention" ? " (or study.bond_convention.KEY=VALUE)" : ""));
 
   toml::table* target = &child_table(root, parts[0], where);
   if (convention) target = &child_table(*target, parts[1], where);
@@ -267,8 +269,8 @@ std::vector<Point> points_of(const StudySpec& s) {
         for (const SceneSetting& x : a.values[k]) settings.push_back(&x);
       }
       const bool by_bond = bond || !s.bond.empty();
-      const std::vector<double> xs = bond    ? std::vector<double>{*bond}
-                                     : gamma ? std::vector<double>{*gamma}
+      const std::vector<double> xs = bond      ? std::vector<double>{*bond}
+                                     : gamma   ? std::vector<double>{*gamma}
                                      : by_bond ? s.bond
                                                : s.gamma;
       const std::vector<double> rhos = rho ? std::vector<double>{*rho} : s.rho_p;
@@ -276,9 +278,11 @@ std::vector<Point> points_of(const StudySpec& s) {
       const int n = replicas.value_or(s.replicas);
       for (double x : xs)
         for (double r : rhos)
-          for (double w : vs) points.push_back({s.sweep_at, "sweep", by_bond, x, r, w, n, settings});
+          for (double w : vs)
+            points.push_back({s.sweep_at, "sweep", by_bond, x, r, w, n, settings});
       std::ptrdiff_t d = static_cast<std::ptrdiff_t>(s.axes.size()) - 1;
-      while (d >= 0 && ++at[static_cast<std::size_t>(d)] == s.axes[static_cast<std::size_t>(d)].size)
+      while (d >= 0 &&
+             ++at[static_cast<std::size_t>(d)] == s.axes[static_cast<std::size_t>(d)].size)
         at[static_cast<std::size_t>(d--)] = 0;
       if (d < 0) break;
     }
@@ -287,8 +291,8 @@ std::vector<Point> points_of(const StudySpec& s) {
     const SweepPoint& p = s.points[k];
     std::vector<const SceneSetting*> settings;
     for (const SceneSetting& x : p.set) settings.push_back(&x);
-    points.push_back({p.at, fmt::format("sweep.point[{}]", k), p.bond.has_value(), p.bond ? *p.bond : *p.gamma,
-                      p.rho_p, p.v_shear, p.replicas, settings});
+    points.push_back({p.at, fmt::format("sweep.point[{}]", k), p.bond.has_value(),
+                      p.bond ? *p.bond : *p.gamma, p.rho_p, p.v_shear, p.replicas, settings});
   }
   return points;
 }
@@ -318,7 +322,9 @@ bool same_value(const toml::node& a, const toml::node& b) {
   }
   return false;
 }
-toml::table parsed_value(const std::string& text) { return toml::parse(std::string_view("v = " + text)); }
+toml::table parsed_value(const std::string& text) {
+  return toml::parse(std::string_view("v = " + text));
+}
 
 // A point's bond, gamma (as enumerate_runs resolves them), rho_p or v_shear.
 double quantity_of(const StudySpec& s, const std::string& key, const Point& p) {
@@ -381,7 +387,8 @@ double product_run_count(const StudySpec& s) {
 
 // [[study.replicas]]: read after the sweep, whose axes and points its keys must name; each rule
 // and each of its values must match a point.
-std::vector<ReplicaRule> replica_rules(const StudySpec& s, const Reader& st, const std::string& path) {
+std::vector<ReplicaRule> replica_rules(const StudySpec& s, const Reader& st,
+                                       const std::string& path) {
   std::vector<ReplicaRule> rules;
   const std::vector<const toml::table*> tables = tables_of(st, "replicas");
   if (tables.empty()) return rules;
@@ -402,29 +409,33 @@ std::vector<ReplicaRule> replica_rules(const StudySpec& s, const Reader& st, con
       if (key == "count") {
         const auto i = leaf.value->as_integer();
         if (!i || !kReplicas.contains(static_cast<double>(i->get())))
-          fail_at(*leaf.value, path, label,
-                  fmt::format("expected an integer{} (the replicas of the points it matches), got {}",
-                              kReplicas.text(), i ? show(*leaf.value) : type_name(*leaf.value)));
+          fail_at(
+              *leaf.value, path, label,
+              fmt::format("expected an integer{} (the replicas of the points it matches), got {}",
+                          kReplicas.text(), i ? show(*leaf.value) : type_name(*leaf.value)));
         rule.count = static_cast<int>(i->get());
         continue;
       }
       if (std::find(known.begin(), known.end(), key) == known.end())
-        fail_at(*leaf.name, path, label,
-                fmt::format("'{}' is not a sweep axis: expected count and any of bond, gamma, rho_p, "
-                            "v_shear{}{}{}",
-                            leaf.key, s.scene_keys.empty() ? "" : " and the swept scene keys (",
-                            s.scene_keys.empty() ? std::string() : join(s.scene_keys),
-                            s.scene_keys.empty() ? "" : ")") +
-                    did_you_mean(key, known));
+        fail_at(
+            *leaf.name, path, label,
+            fmt::format("'{}' is not a sweep axis: expected count and any of bond, gamma, rho_p, "
+                        "v_shear{}{}{}",
+                        leaf.key, s.scene_keys.empty() ? "" : " and the swept scene keys (",
+                        s.scene_keys.empty() ? std::string() : join(s.scene_keys),
+                        s.scene_keys.empty() ? "" : ")") +
+                did_you_mean(key, known));
       ReplicaMatch m;
       m.key = key;
       const bool quantity = key == "bond" || key == "gamma" || key == "rho_p" || key == "v_shear";
       // As the scene columns have it: the resolved value, else the study.set override's.
       if (!quantity) {
-        std::optional<std::string> v = canonical_value(canonical_scene(s.base_scene), s.base_scene, key);
+        std::optional<std::string> v =
+            canonical_value(canonical_scene(s.base_scene), s.base_scene, key);
         for (auto o = s.set.rbegin(); !v && o != s.set.rend(); ++o) {
           const auto eq = o->find('=');
-          if (eq != std::string::npos && normalised_key(trim(std::string_view(*o).substr(0, eq))) == key)
+          if (eq != std::string::npos &&
+              normalised_key(trim(std::string_view(*o).substr(0, eq))) == key)
             v = trim(std::string_view(*o).substr(eq + 1));
         }
         if (v) m.unset = override_value_text(*v);
@@ -434,20 +445,25 @@ std::vector<ReplicaRule> replica_rules(const StudySpec& s, const Reader& st, con
       bool array_valued = false;
       if (!quantity)
         for (const Point& p : points)
-          if (const auto v = scene_value_of(m, p)) array_valued = array_valued || parsed_value(*v).get("v")->is_array();
+          if (const auto v = scene_value_of(m, p))
+            array_valued = array_valued || parsed_value(*v).get("v")->is_array();
       const toml::array* a = leaf.value->as_array();
-      const bool list = a && (!array_valued || (!a->empty() && std::all_of(a->begin(), a->end(), [](const toml::node& e) {
-                                                   return e.is_array();
-                                                 })));
+      const bool list =
+          a && (!array_valued ||
+                (!a->empty() && std::all_of(a->begin(), a->end(),
+                                            [](const toml::node& e) { return e.is_array(); })));
       if (list && a->empty())
-        fail_at(*leaf.value, path, label, "expected a value or a non-empty array of values to match");
+        fail_at(*leaf.value, path, label,
+                "expected a value or a non-empty array of values to match");
       const std::size_t n = list ? a->size() : 1;
       for (std::size_t k = 0; k < n; ++k) {
         const toml::node& e = list ? *a->get(k) : *leaf.value;
-        const std::string at = at_of(e, path), value_label = list ? fmt::format("{}[{}]", label, k) : label;
+        const std::string at = at_of(e, path),
+                          value_label = list ? fmt::format("{}[{}]", label, k) : label;
         if (quantity) {
           const Range range = key == "bond" || key == "gamma" ? kNonNegative : kPositive;
-          m.numbers.push_back(no_negative_zero(r.to_number(e, list ? fmt::format("{}[{}]", leaf.key, k) : leaf.key, range)));
+          m.numbers.push_back(no_negative_zero(
+              r.to_number(e, list ? fmt::format("{}[{}]", leaf.key, k) : leaf.key, range)));
         } else {
           m.values.push_back(toml_value_text(e));
         }
@@ -458,13 +474,15 @@ std::vector<ReplicaRule> replica_rules(const StudySpec& s, const Reader& st, con
     }
     if (!t.get("count")) r.missing("count", " (the replicas of the points it matches)");
     if (rule.matches.empty())
-      throw InputError(fmt::format("{}: {}: expected the points to match, e.g. gamma = [0, 0.16] (the whole "
-                                   "sweep's replicas are sweep.replicas)",
-                                   rule.at, rule.label));
+      throw InputError(
+          fmt::format("{}: {}: expected the points to match, e.g. gamma = [0, 0.16] (the whole "
+                      "sweep's replicas are sweep.replicas)",
+                      rule.at, rule.label));
     // Every value names a point, and the rule as a whole matches one.
     for (const ReplicaMatch& m : rule.matches)
       for (std::size_t k = 0; k < m.at.size(); ++k) {
-        const bool some = std::any_of(points.begin(), points.end(), [&](const Point& p) { return value_matches(s, m, k, p); });
+        const bool some = std::any_of(points.begin(), points.end(),
+                                      [&](const Point& p) { return value_matches(s, m, k, p); });
         if (!some) {
           std::vector<std::string> seen;  // the axis's values, for the message
           for (const Point& p : points) {
@@ -474,16 +492,20 @@ std::vector<ReplicaRule> replica_rules(const StudySpec& s, const Reader& st, con
             } else {
               v = scene_value_of(m, p).value_or("");
             }
-            if (!v.empty() && std::find(seen.begin(), seen.end(), v) == seen.end()) seen.push_back(v);
+            if (!v.empty() && std::find(seen.begin(), seen.end(), v) == seen.end())
+              seen.push_back(v);
           }
-          throw InputError(fmt::format("{}: {}: {} matches no point of the sweep (its {}: {})", m.at[k], m.labels[k],
-                                       m.values.empty() ? fmt::format("{}", m.numbers[k]) : m.values[k], m.key,
-                                       seen.empty() ? std::string("none") : join(seen)));
+          throw InputError(fmt::format(
+              "{}: {}: {} matches no point of the sweep (its {}: {})", m.at[k], m.labels[k],
+              m.values.empty() ? fmt::format("{}", m.numbers[k]) : m.values[k], m.key,
+              seen.empty() ? std::string("none") : join(seen)));
         }
       }
-    if (std::none_of(points.begin(), points.end(), [&](const Point& p) { return rule_matches(s, rule, p); }))
-      throw InputError(fmt::format("{}: {}: matches no point of the sweep: no point has all of its values together",
-                                   rule.at, rule.label));
+    if (std::none_of(points.begin(), points.end(),
+                     [&](const Point& p) { return rule_matches(s, rule, p); }))
+      throw InputError(fmt::format(
+          "{}: {}: matches no point of the sweep: no point has all of its values together", rule.at,
+          rule.label));
     rules.push_back(std::move(rule));
   }
   return rules;
@@ -970,7 +992,8 @@ StudySpec parse_study(const std::string& text, const std::string& path,
   // (for the rules) once that is within the limit.
   auto check_runs = [&](double runs) {
     if (runs > kMaxRuns)
-      throw InputError(fmt::format("{}: sweep: expected at most {:g} runs, got {:g}", s.sweep_at, kMaxRuns, runs));
+      throw InputError(fmt::format("{}: sweep: expected at most {:g} runs, got {:g}", s.sweep_at,
+                                   kMaxRuns, runs));
   };
   check_runs(product_run_count(s));
   s.replica_rules = replica_rules(s, st, path);

@@ -45,12 +45,13 @@
 // matches (the largest; a rule never lowers them, so adding one only adds runs). A rule matches a
 // point when each of its keys does: bond, gamma (both resolved by the Bond convention, whichever
 // the sweep gives), rho_p and v_shear by value, a scene key by the value its axis or the point's
-// set gives it (a point that does not set it has the base scene's value, as `study plan` shows). Numbers match within kMatchTolerance (0.1 %:
-// bond = 17.13 matches the Bo of 17.1286 that gamma = 0.16 N/m gives at 2000 kg/m^3); an array
-// is a list of values to match any of, except for a scene key whose values are arrays (cell.size_dp
-// = [10, 41, 25] is one value; [[10, 41, 25], [10, 80, 25]] two). Refused: a key that is not one
-// of these (a scene key no axis or point sets), a rule without a match or without count, a count
-// outside [1, 10000], a value that matches no point, and a rule that matches no point.
+// set gives it (a point that does not set it has the base scene's value, as `study plan` shows).
+// Numbers match within kMatchTolerance (0.1 %: bond = 17.13 matches the Bo of 17.1286 that gamma =
+// 0.16 N/m gives at 2000 kg/m^3); an array is a list of values to match any of, except for a scene
+// key whose values are arrays (cell.size_dp = [10, 41, 25] is one value; [[10, 41, 25], [10, 80,
+// 25]] two). Refused: a key that is not one of these (a scene key no axis or point sets), a rule
+// without a match or without count, a count outside [1, 10000], a value that matches no point, and
+// a rule that matches no point.
 //
 // The product: the scene axes and linked tables outermost, in the order the file gives them
 // (the first one outermost), then bond or gamma, rho_p, v_shear (those not linked), replicas
@@ -127,13 +128,13 @@ struct SweepPoint {
 
 // One [[study.replicas]] rule: the points that match every key get at least `count` replicas.
 struct ReplicaMatch {
-  std::string key;                  // "bond", "gamma", "rho_p", "v_shear" or a scene key
-  std::vector<double> numbers;      // bond, gamma, rho_p, v_shear: the values to match
-  std::vector<std::string> values;  // a scene key: the values as TOML text
+  std::string key;                   // "bond", "gamma", "rho_p", "v_shear" or a scene key
+  std::vector<double> numbers;       // bond, gamma, rho_p, v_shear: the values to match
+  std::vector<std::string> values;   // a scene key: the values as TOML text
   std::optional<std::string> unset;  // a scene key: the base scene's value (TOML), of the points
                                      // that do not set it
-  std::vector<std::string> at;      // "file:line:column" of each value
-  std::vector<std::string> labels;  // the study key of each value: "study.replicas[0].gamma[1]"
+  std::vector<std::string> at;       // "file:line:column" of each value
+  std::vector<std::string> labels;   // the study key of each value: "study.replicas[0].gamma[1]"
 };
 struct ReplicaRule {
   int count = 1;
@@ -239,11 +240,11 @@ double run_count(const StudySpec& spec);
 
 // Every run of the study: the product (outermost the scene axes and linked tables, then bond or
 // gamma, then rho_p, then v_shear, then the replicas), then the explicit points in file order with
-// their replicas (each point's as raised by the [[study.replicas]] rules it matches). A run's overrides are study.set, its scene settings (axes or the point's set),
-// then the sweep's material, speed, damping and seed keys. A run whose resolved scene (id) equals
-// an earlier one's is an InputError naming both; a run whose scene does not resolve is one located
-// at the scene setting the scene reader complained about (else at the run's first setting, or at
-// [sweep] or its point).
+// their replicas (each point's as raised by the [[study.replicas]] rules it matches). A run's
+// overrides are study.set, its scene settings (axes or the point's set), then the sweep's material,
+// speed, damping and seed keys. A run whose resolved scene (id) equals an earlier one's is an
+// InputError naming both; a run whose scene does not resolve is one located at the scene setting
+// the scene reader complained about (else at the run's first setting, or at [sweep] or its point).
 std::vector<RunPlan> enumerate_runs(const StudySpec& spec);
 
 // What the runs record for the analysis and the report (shear-cell runs; other scenes are not

@@ -602,12 +602,14 @@ times_dp = [0, 6, 8]
 
 TEST(Scene, ShearGivenAsWallDisplacement) {
   const double d_p = 0.5 * (0.83e-3 + 1.24e-3);  // the cell's default diameters
-  const std::string text = edit(kCellInDisplacements, "duration = 0.1", "shear_displacement_dp = 8");
+  const std::string text =
+      edit(kCellInDisplacements, "duration = 0.1", "shear_displacement_dp = 8");
   std::vector<Scene> at;
   for (const double v : {0.016, 0.16}) {
-    at.push_back(parse_scene(text, "s.toml",
-                             {fmt::format("cell.v_shear={}", v),
-                              "simulation.stop_when_stationary={ window_dp = 4, tolerance = 0.01 }"}));
+    at.push_back(
+        parse_scene(text, "s.toml",
+                    {fmt::format("cell.v_shear={}", v),
+                     "simulation.stop_when_stationary={ window_dp = 4, tolerance = 0.01 }"}));
     const Scene& s = at.back();
     // The formulas, evaluated as the reader does (displacement in m, then over V): equal bits.
     EXPECT_EQ(s.duration, 8 * d_p / v) << v;
@@ -637,18 +639,22 @@ TEST(Scene, ShearGivenAsWallDisplacement) {
 }
 
 TEST(Scene, ShearDisplacementBadInput) {
-  const std::string text = edit(kCellInDisplacements, "duration = 0.1", "shear_displacement_dp = 8");
+  const std::string text =
+      edit(kCellInDisplacements, "duration = 0.1", "shear_displacement_dp = 8");
   EXPECT_EQ(error_of(text), "(no error)");
   // One form of each shear time in a table (located at the second).
   EXPECT_EQ(error_of(edit(kCell, "duration = 0.1", "duration = 0.1\nshear_displacement_dp = 8")),
-            "s.toml:3:25: simulation.shear_displacement_dp: give either duration or shear_displacement_dp, "
+            "s.toml:3:25: simulation.shear_displacement_dp: give either duration or "
+            "shear_displacement_dp, "
             "not both");
-  EXPECT_EQ(error_of(edit(kCell, "duration = 0.1", "shear_displacement = 0.1\nshear_displacement_dp = 8")),
+  EXPECT_EQ(error_of(edit(kCell, "duration = 0.1",
+                          "shear_displacement = 0.1\nshear_displacement_dp = 8")),
             "s.toml:3:25: simulation.shear_displacement_dp: give either shear_displacement or "
             "shear_displacement_dp, not both");
   EXPECT_EQ(error_of(edit(text, "every_m = 2e-4", "every_m = 2e-4\nevery = 0.01")),
             "s.toml:20:9: output.fields.every: give either every_m or every, not both");
-  EXPECT_EQ(error_of(edit(text, "windows_dp = [[2, 4], [4, 8]]", "windows_dp = [[2, 4], [4, 8]]\nwindow = [0.01, 0.1]")),
+  EXPECT_EQ(error_of(edit(text, "windows_dp = [[2, 4], [4, 8]]",
+                          "windows_dp = [[2, 4], [4, 8]]\nwindow = [0.01, 0.1]")),
             "s.toml:21:10: output.fields.window: give either windows_dp or window, not both");
   EXPECT_EQ(error_of(kCell, {"simulation.stop_when_stationary={ window = 1, window_m = 0.01 }"}),
             "--set simulation.stop_when_stationary={ window = 1, window_m = 0.01 }: "
@@ -663,10 +669,11 @@ TEST(Scene, ShearDisplacementBadInput) {
             "s.toml:3:22: simulation.shear_displacement: needs a [cell]: a shear time given as a "
             "displacement is the time the cell's walls (at -V/2 and +V/2) take to move that far "
             "against each other");
-  EXPECT_EQ(error_of(kScene, {"output.snapshots.times_dp=[1]"}),
-            "--set output.snapshots.times_dp=[1]: output.snapshots.times_dp: needs a [cell]: a shear "
-            "time given as a displacement is the time the cell's walls (at -V/2 and +V/2) take to "
-            "move that far against each other");
+  EXPECT_EQ(
+      error_of(kScene, {"output.snapshots.times_dp=[1]"}),
+      "--set output.snapshots.times_dp=[1]: output.snapshots.times_dp: needs a [cell]: a shear "
+      "time given as a displacement is the time the cell's walls (at -V/2 and +V/2) take to "
+      "move that far against each other");
   EXPECT_EQ(error_of(kScene, {"simulation.duration=1e-3"}), "(no error)");
   // Walls at rest never move any distance.
   EXPECT_EQ(error_of(kCell, {"cell.v_shear=0", "simulation.shear_displacement_dp=8"}),
@@ -677,15 +684,17 @@ TEST(Scene, ShearDisplacementBadInput) {
   EXPECT_EQ(error_of(text, {"output.snapshots.times_dp=[9]"}),
             "--set output.snapshots.times_dp=[9]: output.snapshots.times_dp[0]: expected a time <= "
             "simulation.duration = 0.5175 s, got 9 d_p (0.582187 s)");
-  EXPECT_EQ(error_of(text, {"output.fields.window_m=[0.004, 0.002]"}),
-            "--set output.fields.window_m=[0.004, 0.002]: output.fields.window_m: expected t0 < t1 <= "
-            "simulation.duration = 0.5175 s, got [0.004 m, 0.002 m] = [0.25, 0.125] s");
+  EXPECT_EQ(
+      error_of(text, {"output.fields.window_m=[0.004, 0.002]"}),
+      "--set output.fields.window_m=[0.004, 0.002]: output.fields.window_m: expected t0 < t1 <= "
+      "simulation.duration = 0.5175 s, got [0.004 m, 0.002 m] = [0.25, 0.125] s");
   EXPECT_EQ(error_of(text, {"output.series.every_dp=0"}),
             "--set output.series.every_dp=0: output.series.every_dp: expected a number > 0, got 0");
   // The missing duration names its forms in a cell.
-  EXPECT_EQ(error_of(edit(kCell, "duration = 0.1\n", "")),
-            "s.toml:1:1: [simulation]: missing required key 'duration' (or 'shear_displacement' in m or "
-            "'shear_displacement_dp' in d_p)");
+  EXPECT_EQ(
+      error_of(edit(kCell, "duration = 0.1\n", "")),
+      "s.toml:1:1: [simulation]: missing required key 'duration' (or 'shear_displacement' in m or "
+      "'shear_displacement_dp' in d_p)");
 }
 
 TEST(Scene, LoadScene) {

@@ -663,7 +663,8 @@ count = 5
   std::map<std::string, std::string> first;
   for (std::size_t k = 0; k < runs.size(); ++k) {
     const RunPlan& r = runs[k];
-    const std::string point = fmt::format("{} {} {} {}", r.gamma, r.rho_p, r.v_shear, r.scene.cell->size_dp[1]);
+    const std::string point =
+        fmt::format("{} {} {} {}", r.gamma, r.rho_p, r.v_shear, r.scene.cell->size_dp[1]);
     EXPECT_EQ(r.replica, replicas[point]++) << k;  // 0, 1, ... next to each other
     EXPECT_EQ(r.seed, 1u + static_cast<unsigned>(r.replica)) << k;
     if (r.replica == 0) first[point] = r.id;
@@ -683,45 +684,58 @@ count = 5
     if (r.replica == 0) {
       EXPECT_EQ(r.id, zeros[z++]);
     }
-  EXPECT_EQ(base.back().replica, 1);  // the point's own second replica ...
+  EXPECT_EQ(base.back().replica, 1);                    // the point's own second replica ...
   EXPECT_EQ(base.back().id, runs[runs.size() - 4].id);  // ... is the same run with the rules
 }
 
 TEST(Study, ReplicaRulesBadInput) {
   auto error = [](const std::string& rule) {
     StudyFile f("[study]\nname = \"x\"\nbase = \"{base}\"\n" + rule +
-                "[sweep]\ngamma = [0, 0.16]\n[[sweep.linked]]\n\"cell.size_dp\" = [[10, 12, 12], [10, 16, 12]]\n");
+                "[sweep]\ngamma = [0, 0.16]\n[[sweep.linked]]\n\"cell.size_dp\" = [[10, 12, 12], "
+                "[10, 16, 12]]\n");
     std::string e = error_of(f.path());
     if (e.find(f.path()) == 0) e.replace(0, f.path().size(), "study.toml");
     return e;
   };
   EXPECT_EQ(error("[[study.replicas]]\ngamma = 0.16\ncount = 3\n"), "no error");
   EXPECT_EQ(error("[[study.replicas]]\ngamma = [0, 0.17]\ncount = 3\n"),
-            "study.toml:5:13: study.replicas[0].gamma[1]: 0.17 matches no point of the sweep (its gamma: 0, 0.16)");
+            "study.toml:5:13: study.replicas[0].gamma[1]: 0.17 matches no point of the sweep (its "
+            "gamma: 0, 0.16)");
   EXPECT_EQ(error("[[study.replicas]]\nbond = 17.2\ncount = 3\n"),
-            "study.toml:5:8: study.replicas[0].bond: 17.2 matches no point of the sweep (its bond: 0, 17.1286)");
+            "study.toml:5:8: study.replicas[0].bond: 17.2 matches no point of the sweep (its bond: "
+            "0, 17.1286)");
   EXPECT_EQ(error("[[study.replicas]]\ngamma = 0.16\ncount = 0\n"),
-            "study.toml:6:9: study.replicas[0].count: expected an integer in [1, 10000] (the replicas of the "
+            "study.toml:6:9: study.replicas[0].count: expected an integer in [1, 10000] (the "
+            "replicas of the "
             "points it matches), got 0");
   EXPECT_EQ(error("[[study.replicas]]\ngamma = 0.16\n"),
-            "study.toml:4:1: [[study.replicas]]: missing required key 'count' (the replicas of the points it "
+            "study.toml:4:1: [[study.replicas]]: missing required key 'count' (the replicas of the "
+            "points it "
             "matches)");
   EXPECT_EQ(error("[[study.replicas]]\ncount = 2\n"),
-            "study.toml:4:1: study.replicas[0]: expected the points to match, e.g. gamma = [0, 0.16] (the whole "
+            "study.toml:4:1: study.replicas[0]: expected the points to match, e.g. gamma = [0, "
+            "0.16] (the whole "
             "sweep's replicas are sweep.replicas)");
   EXPECT_EQ(error("[[study.replicas]]\n\"cell.walls\" = \"flat\"\ncount = 2\n"),
-            "study.toml:5:1: study.replicas[0].cell.walls: 'cell.walls' is not a sweep axis: expected count and "
+            "study.toml:5:1: study.replicas[0].cell.walls: 'cell.walls' is not a sweep axis: "
+            "expected count and "
             "any of bond, gamma, rho_p, v_shear and the swept scene keys (cell.size_dp)");
-  EXPECT_EQ(error("[[study.replicas]]\nrho = 2000\ncount = 2\n"),
-            "study.toml:5:1: study.replicas[0].rho: 'rho' is not a sweep axis: expected count and any of bond, "
-            "gamma, rho_p, v_shear and the swept scene keys (cell.size_dp) (did you mean 'rho_p'?)");
+  EXPECT_EQ(
+      error("[[study.replicas]]\nrho = 2000\ncount = 2\n"),
+      "study.toml:5:1: study.replicas[0].rho: 'rho' is not a sweep axis: expected count and any of "
+      "bond, "
+      "gamma, rho_p, v_shear and the swept scene keys (cell.size_dp) (did you mean 'rho_p'?)");
   EXPECT_EQ(error("[[study.replicas]]\ncell.size_dp = [10, 12, 13]\ncount = 2\n"),
-            "study.toml:5:16: study.replicas[0].cell.size_dp: [10, 12, 13] matches no point of the sweep (its "
+            "study.toml:5:16: study.replicas[0].cell.size_dp: [10, 12, 13] matches no point of the "
+            "sweep (its "
             "cell.size_dp: [10, 12, 12], [10, 16, 12])");
   // An array of arrays: any of them; each must match.
-  EXPECT_EQ(error("[[study.replicas]]\n\"cell.size_dp\" = [[10, 16, 12], [10, 12, 12]]\ncount = 2\n"), "no error");
+  EXPECT_EQ(
+      error("[[study.replicas]]\n\"cell.size_dp\" = [[10, 16, 12], [10, 12, 12]]\ncount = 2\n"),
+      "no error");
   EXPECT_EQ(error("[[study.replicas]]\nv_shear = 0.16\ncount = 2\n"),
-            "study.toml:5:11: study.replicas[0].v_shear: 0.16 matches no point of the sweep (its v_shear: 0.016)");
+            "study.toml:5:11: study.replicas[0].v_shear: 0.16 matches no point of the sweep (its "
+            "v_shear: 0.016)");
   // Each value matches some point, the two together none.
   StudyFile apart(R"([study]
 name = "x"
@@ -736,12 +750,15 @@ v_shear = [0.016, 0.16]
 [[sweep.point]]
 gamma = 0.16
 )");
-  EXPECT_EQ(error_of(apart.path()), apart.path() + ":4:1: study.replicas[0]: matches no point of the sweep: no "
-                                                   "point has all of its values together");
+  EXPECT_EQ(error_of(apart.path()),
+            apart.path() +
+                ":4:1: study.replicas[0]: matches no point of the sweep: no "
+                "point has all of its values together");
   // A table of the study file, not a --set value.
   StudyFile f("[study]\nname = \"x\"\nbase = \"{base}\"\n[sweep]\ngamma = [0]\n");
   EXPECT_EQ(error_of(f.path(), {"study.replicas=3"}),
-            "--set study.replicas=3: study.replicas is a table of the study file, not a value: give it there");
+            "--set study.replicas=3: study.replicas is a table of the study file, not a value: "
+            "give it there");
 }
 
 // Equal strain over a V sweep: one displacement in study.set gives each speed its own duration
@@ -765,7 +782,8 @@ v_shear = [0.016, 0.16]
     EXPECT_EQ(r.scene.fields->windows[0][1], r.scene.duration) << r.v_shear;
   }
   EXPECT_NEAR(runs[0].scene.duration / runs[1].scene.duration, 0.16 / 0.016, 1e-13);
-  EXPECT_NEAR(runs[0].scene.fields->windows[0][0] / runs[1].scene.fields->windows[0][0], 10.0, 1e-13);
+  EXPECT_NEAR(runs[0].scene.fields->windows[0][0] / runs[1].scene.fields->windows[0][0], 10.0,
+              1e-13);
   EXPECT_NEAR(runs[0].scene.fields->every / runs[1].scene.fields->every, 10.0, 1e-13);
   // Longer in time at the slow speed: the cost estimate follows.
   EXPECT_GT(runs[0].shear_steps, runs[1].shear_steps);
@@ -1031,13 +1049,16 @@ TEST(Canonical, AnySingleChangeIsANewId) {
 // (both exact in binary: the same double as the decimal time).
 TEST(Canonical, DisplacementOrSecondsIsTheSameRun) {
   const std::string seconds = run_id(load_scene(ci_scene(), {"output.snapshots.times=[0.05, 1]"}));
-  EXPECT_EQ(run_id(load_scene(ci_scene(), {"simulation.shear_displacement=0.016", "output.snapshots.times_m=[0.0008, 0.016]"})),
+  EXPECT_EQ(run_id(load_scene(ci_scene(), {"simulation.shear_displacement=0.016",
+                                           "output.snapshots.times_m=[0.0008, 0.016]"})),
             seconds);
-  EXPECT_EQ(run_id(load_scene(ci_scene(), {"simulation.shear_displacement=0.016"})), run_id(load_scene(ci_scene())));
+  EXPECT_EQ(run_id(load_scene(ci_scene(), {"simulation.shear_displacement=0.016"})),
+            run_id(load_scene(ci_scene())));
   // In d_p: the same physics however the number was written (1 s is 0.016 / 1.035e-3 d_p, whose
   // product with d_p need not round back to 0.016: compare the resolved seconds' ids).
   const Scene dp = load_scene(ci_scene(), {"simulation.shear_displacement_dp=10"});
-  EXPECT_EQ(run_id(dp), run_id(load_scene(ci_scene(), {fmt::format("simulation.duration={}", dp.duration)})));
+  EXPECT_EQ(run_id(dp),
+            run_id(load_scene(ci_scene(), {fmt::format("simulation.duration={}", dp.duration)})));
 }
 
 TEST(Canonical, StableIdOfTheCiCell) {
