@@ -676,8 +676,8 @@ class SceneReader {
              fmt::format("a displacement needs cell.v_shear > 0 (the shear time is the walls' "
                          "relative displacement / V), got {:g}",
                          c.v_shear));
-    const double t =
-        (unit == ShearUnit::m ? x : x * 0.5 * (c.diameter_min + c.diameter_max)) / c.v_shear;
+    const double d_p = 0.5 * (c.diameter_min + c.diameter_max);
+    const double t = (unit == ShearUnit::m ? x : x * d_p) / c.v_shear;
     if (!std::isfinite(t) || (x > 0 && !(t > 0)))
       r.fail(
           n, key,

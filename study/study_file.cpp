@@ -303,7 +303,11 @@ bool same_number(double a, double b) {
 // Two TOML values alike: numbers (integer or float) within kMatchTolerance, arrays and tables
 // element by element, anything else equal.
 bool same_value(const toml::node& a, const toml::node& b) {
-  if (a.is_number() && b.is_number()) return same_number(*a.value<double>(), *b.value<double>());
+  auto number = [](const toml::node& n) {
+    return n.is_integer() ? static_cast<double>(n.as_integer()->get())
+                          : n.as_floating_point()->get();
+  };
+  if (a.is_number() && b.is_number()) return same_number(number(a), number(b));
   if (a.is_string() && b.is_string()) return a.as_string()->get() == b.as_string()->get();
   if (a.is_boolean() && b.is_boolean()) return a.as_boolean()->get() == b.as_boolean()->get();
   if (a.is_array() && b.is_array()) {
@@ -322,8 +326,16 @@ bool same_value(const toml::node& a, const toml::node& b) {
   }
   return false;
 }
+// A value's TOML text as a value ("v"); text that is not TOML is a string.
 toml::table parsed_value(const std::string& text) {
-  return toml::parse(std::string_view("v = " + text));
+  try {
+    toml::table t = toml::parse(std::string_view("v = " + text));
+    if (t.size() == 1 && t.get("v")) return t;
+  } catch (const toml::parse_error&) {
+  }
+  toml::table t;
+  t.insert("v", text);
+  return t;
 }
 
 // A point's bond, gamma (as enumerate_runs resolves them), rho_p or v_shear.
@@ -416,6 +428,9 @@ std::vector<ReplicaRule> replica_rules(const StudySpec& s, const Reader& st,
         rule.count = static_cast<int>(i->get());
         continue;
       }
+      for (const ReplicaMatch& other : rule.matches)
+        if (other.key == key)
+          fail_at(*leaf.name, path, label, fmt::format("{} is matched twice in this rule", key));
       if (std::find(known.begin(), known.end(), key) == known.end())
         fail_at(
             *leaf.name, path, label,

@@ -729,6 +729,11 @@ TEST(Study, ReplicaRulesBadInput) {
             "study.toml:5:16: study.replicas[0].cell.size_dp: [10, 12, 13] matches no point of the "
             "sweep (its "
             "cell.size_dp: [10, 12, 12], [10, 16, 12])");
+  // One key once (quoted and as dotted keys it is the same scene key).
+  EXPECT_EQ(
+      error("[[study.replicas]]\n\"cell.size_dp\" = [10, 12, 12]\ncell.size_dp = [10, 16, "
+            "12]\ncount = 2\n"),
+      "study.toml:6:6: study.replicas[0].cell.size_dp: cell.size_dp is matched twice in this rule");
   // An array of arrays: any of them; each must match.
   EXPECT_EQ(
       error("[[study.replicas]]\n\"cell.size_dp\" = [[10, 16, 12], [10, 12, 12]]\ncount = 2\n"),
