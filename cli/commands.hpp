@@ -109,6 +109,7 @@ struct StudyOptions {
   std::string out;  // report: the HTML file (default DIR/report/report.html)
   bool repair = false;  // check: mend what can be mended (study/check.hpp)
   std::string run;  // status: only this run id
+  bool by_point = false;  // results: one row per point, means over its replicas
   std::string usage;  // the usage line of the subcommand given, for messages about misuse
 };
 

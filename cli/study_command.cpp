@@ -9,6 +9,7 @@
 #include <algorithm>
 #include <filesystem>
 #include <iostream>
+#include <map>
 #include <optional>
 #include <set>
 #include <string>
@@ -17,6 +18,7 @@
 #include "cli/commands.hpp"
 #include "db/catalogue.hpp"
 #include "reports/report.hpp"
+#include "study/analysis.hpp"
 #include "study/check.hpp"
 #include "study/progress.hpp"
 #include "study/regime.hpp"
@@ -301,6 +303,57 @@ int results(const StudyOptions& o) {
     for (const std::string& k : own)
       if (std::find(scene_keys.begin(), scene_keys.end(), k) == scene_keys.end()) scene_keys.push_back(k);
   }
+  if (o.by_point) {
+    // One row per point (its replicas: the runs that differ only in their seed, study/analysis.hpp
+    // replica_point_key), per study: each result's mean over the point's done runs, its 95 % t
+    // interval (empty for a single run: no interval) and the number of runs with a value.
+    std::string header = "study,ids,bond,gamma,rho_p,v_shear,damping_an,runs,runs_done";
+    for (const auto& k : scene_keys) header += "," + csv_field(k);
+    for (const auto& k : keys) header += fmt::format(",{0},{0}_lo,{0}_hi,{0}_n", k);
+    std::cout << header << '\n';
+    std::vector<std::string> point_keys;
+    for (const Row& row : rows) point_keys.push_back(row.study + '\n' + replica_point_key(row.run.canonical));
+    for (const std::vector<std::size_t>& g : group_by_key(point_keys)) {
+      const Row& first = rows[g.front()];
+      const CatalogueRun& r = first.run;
+      std::string ids;
+      std::size_t done = 0;
+      for (std::size_t i : g) {
+        ids += (ids.empty() ? "" : " ") + rows[i].run.id;
+        done += rows[i].run.status == "done";
+      }
+      std::cout << first.study << ',' << ids << ',' << csv_number(r.bond) << ',' << csv_number(r.gamma) << ','
+                << csv_number(r.rho_p) << ',' << csv_number(r.v_shear) << ',' << csv_number(r.damping_an) << ','
+                << g.size() << ',' << done;
+      for (const auto& k : scene_keys) {
+        const auto it = r.scene.find(k);
+        std::cout << ',' << (it == r.scene.end() ? std::string() : csv_field(it->second));
+      }
+      for (const auto& k : keys) {
+        std::vector<double> x;
+        for (std::size_t i : g) {
+          if (rows[i].run.status != "done") continue;
+          const auto it = rows[i].res.find(k);
+          if (it != rows[i].res.end()) x.push_back(it->second);
+        }
+        if (x.empty()) {
+          std::cout << ",,,,0";
+          continue;
+        }
+        if (result_name(k, x.front())) {  // categorical (regime): the name when all agree
+          const bool same = std::all_of(x.begin(), x.end(), [&](double v) { return v == x.front(); });
+          std::cout << ',' << (same ? *result_name(k, x.front()) : std::string("mixed")) << ",,," << x.size();
+          continue;
+        }
+        const ReplicaMean m = replica_mean(x);
+        std::cout << ',' << csv_number(m.mean) << ',' << (m.has_interval() ? csv_number(m.lo) : "") << ','
+                  << (m.has_interval() ? csv_number(m.hi) : "") << ',' << m.n;
+      }
+      std::cout << '\n';
+    }
+    std::cout.flush();
+    return kExitOk;
+  }
   std::string header = "study,id,bond,gamma,rho_p,v_shear,damping_an,seed,replica,status";
   for (const auto& k : scene_keys) header += "," + csv_field(k);
   for (const auto& k : keys) header += "," + k;
@@ -523,6 +576,10 @@ CLI::App* add_study_command(CLI::App& app, StudyOptions& o) {
   CLI::App* c = study->add_subcommand("results", "The runs' scalar results as CSV on stdout");
   c->add_option("dir", o.dir, "Study directory")->required()->type_name("DIR");
   c->add_option("--study", o.study, "Only this study of the directory")->type_name("NAME");
+  c->add_flag("--by-point", o.by_point,
+              "One row per point instead of per run: each result's mean over the point's replicas "
+              "(runs that differ only in their seed) with its 95 % t interval (<key>_lo, <key>_hi; "
+              "empty for a single run) and the number of runs with a value (<key>_n)");
   c->callback([&o] { o.action = "results"; });
 
   CLI::App* rep = study->add_subcommand(

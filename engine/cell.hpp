@@ -32,6 +32,13 @@ struct CellLayout {
 // until the inserted volume reaches packing_efficiency Lx Ly H.
 CellLayout build_cell(const CellSpec& spec);
 
+// The top of the glued floor layer above the cell's floor (z = 0), m: rough walls lay one layer of
+// glued grains of diameter at most diameter_max on the floor, each in a slot of that height, so
+// diameter_max is the layer's top (no glued grain reaches above it); flat walls have none (0). The
+// bed is inserted above it, and the band's bulk (engine/observers/fields.hpp) starts a diameter
+// above it.
+inline double glued_floor_top(const CellSpec& spec) { return spec.rough_walls ? spec.diameter_max : 0.0; }
+
 class System;
 class StateArchive;
 

@@ -223,9 +223,13 @@ std::string render(const HeatMap& m) {
   std::size_t longest = 0;
   for (const auto& t : title) longest = std::max(longest, text_length(t));
   // Wide enough for the key (about 330 px) and the title (about 0.55 em per character of 14 px).
+  const bool have_values = m.values.size() == nx * ny && nx > 0 && ny > 0;
+  const bool masked2 = have_values && m.mask2.size() == m.values.size();
+  // The second key line: about 0.55 em per character of 12 px.
+  const double key2 = masked2 ? left + 30 + 6.8 * static_cast<double>(text_length(m.mask2_label)) : 0;
   const double width =
-      std::max({bar_x + bar_w + 90, left + 340, left + 8.0 * static_cast<double>(longest)});
-  const double height = top + ch + 80;
+      std::max({bar_x + bar_w + 90, left + 340, left + 8.0 * static_cast<double>(longest), key2});
+  const double height = top + ch + 80 + (masked2 ? 18 : 0);
   auto px = [&](double x) { return left + s * (x - x0); };
   auto py = [&](double y) { return top + ch - s * (y - y0); };
 
@@ -241,10 +245,9 @@ std::string render(const HeatMap& m) {
         svg.rect(px(m.x[c] - dx / 2), py(m.y[r] + dy / 2), s * dx + 0.25, s * dy + 0.25,
                  cell_color(m, m.values[r * nx + c]));
   }
-  if (masked) {
-    // The region's boundary: each side of a masked cell whose neighbour is unmasked or outside.
-    auto in = [&](std::size_t r, std::size_t c) { return m.mask[r * nx + c] != 0; };
-    const Stroke edge{m.mask_color, 2.0, ""};
+  // A region's boundary: each side of a masked cell whose neighbour is unmasked or outside.
+  auto outline = [&](const std::vector<double>& mask, const Stroke& edge) {
+    auto in = [&](std::size_t r, std::size_t c) { return mask[r * nx + c] != 0; };
     for (std::size_t r = 0; r < ny; ++r)
       for (std::size_t c = 0; c < nx; ++c) {
         if (!in(r, c)) continue;
@@ -255,7 +258,10 @@ std::string render(const HeatMap& m) {
         if (r + 1 == ny || !in(r + 1, c)) svg.line(xl, yt, xr, yt, edge);
         if (r == 0 || !in(r - 1, c)) svg.line(xl, yb, xr, yb, edge);
       }
-  }
+  };
+  const Stroke edge2{m.mask2_color, 1.6, "4 3"};
+  if (masked2) outline(m.mask2, edge2);
+  if (masked) outline(m.mask, Stroke{m.mask_color, 2.0, ""});
   svg.rect_outline(left, top, cw, ch, Stroke{kBlack, 1.0, ""});
   const Ticks xt = nice_ticks(x0, x1, 6), yt = nice_ticks(y0, y1, 5);
   for (double v : xt.values) {
@@ -292,6 +298,10 @@ std::string render(const HeatMap& m) {
   if (masked) {
     svg.line(left + 170, ky - 4, left + 194, ky - 4, Stroke{m.mask_color, 2.0, ""});
     svg.text(left + 200, ky, m.mask_label, 12);
+  }
+  if (masked2) {
+    svg.line(left, ky + 14, left + 24, ky + 14, edge2);
+    svg.text(left + 30, ky + 18, m.mask2_label, 12);
   }
   if (!have) svg.text(left + cw / 2, top + ch / 2, "no data", 14, "middle");
   return svg.str();

@@ -65,7 +65,8 @@ Range x_range_of(const XYPlot& plot);
 Range y_range_of(const XYPlot& plot);
 
 // A field on a regular grid of cell centres x (columns) and y (rows), values row-major
-// (values[row * x.size() + column]), drawn with y upwards.
+// (values[row * x.size() + column]), drawn with y upwards; up to two regions outlined (mask solid,
+// mask2 dashed), each named in the key under the map.
 struct HeatMap {
   std::string title, x_label, y_label, value_label;  // title: lines separated by "\n"
   std::vector<double> x, y;
@@ -78,6 +79,10 @@ struct HeatMap {
   Rgb (*color)(double value, double lo, double hi) = sequential_color;
   Rgb mask_color{228, 26, 28};  // red: visible on both ends of viridis
   std::string mask_label = "outlined: shear band", empty_label = "empty (no material)";
+  // A second region, outlined dashed (e.g. the band's bulk): empty, or one per cell like `mask`.
+  std::vector<double> mask2;
+  Rgb mask2_color{0, 0, 0};
+  std::string mask2_label = "dashed: second region";
   double max_width = 560, max_height = 360;  // of the cell area; the aspect ratio is kept
 };
 inline constexpr Rgb kEmptyColor{225, 225, 225};

@@ -86,7 +86,14 @@ struct RunData {
   int window = -1;
   double t0 = 0, t1 = 0;
   std::vector<double> phi, band, y, z;
-  std::vector<double> pair_bo, pair_phi;
+  // The band's bulk by geometry (study/results.hpp read_band_bulk): the mask (empty: none, and
+  // why), and the (Bo_loc, φ) pairs of the fit: its band cells (pair_*), and every band cell
+  // (all_*, the paper's selection).
+  std::vector<double> bulk;
+  std::string bulk_why;
+  bool bulk_stored = false;
+  std::vector<double> pair_bo, pair_phi, all_bo, all_phi;
+  std::string point;  // study/analysis.hpp replica_point_key: the replicas of a point share it
   // Snapshots.
   std::vector<int> snapshots;
   // The regime (study/regime.hpp) of the last field window with v_x, and the surface at its end.
@@ -134,6 +141,7 @@ RunData load_run(const std::string& dir, const CatalogueRun& r, const Catalogue&
   d.run = r;
   d.results = cat.results(r.id);
   d.d_p = mean_diameter_of_scene(r.scene_text);
+  d.point = replica_point_key(r.canonical);
   d.file = StudyDir(dir).run(r.id).run_file().string();
   if (!fs::exists(d.file)) {
     d.problem = fmt::format("run {}: no run file {}", r.id, d.file);
@@ -156,40 +164,32 @@ RunData load_run(const std::string& dir, const CatalogueRun& r, const Catalogue&
     d.window = rec.field_window();  // run/run_record.hpp: a stopped run's last sampled one
     if (d.window >= 0) {
       const std::string p = RunRecord::field_window_path(d.window);
-      d.phi = rec.field(d.window, "phi");
-      d.band = rec.field(d.window, "band");
-      d.y = rec.field(d.window, "y");
-      d.z = rec.field(d.window, "z");
       d.t0 = rec.field_attribute(d.window, "t0");
       d.t1 = rec.field_attribute(d.window, "t1");
-      // The fit's pairs: band cells that are bulk (engine/observers/fields.hpp bulk_cells), with
-      // a finite Bo_loc. Recomputed from the stored fields, so run files written before the bulk
-      // filter existed give the same pairs as new ones (whose /band_pairs already apply it).
-      const auto attrs = rec.field_string_attributes(d.window);
-      const auto filter = attrs.find("band_pairs_cells");
-      if (rec.has_field(d.window, "band_pairs") && filter != attrs.end() && filter->second == "band and bulk") {
+      const BandBulk b = read_band_bulk(d.file, d.window);
+      d.phi = b.phi;
+      d.band = b.band;
+      d.y = b.y;
+      d.z = b.z;
+      d.bulk.assign(b.bulk.begin(), b.bulk.end());
+      d.bulk_why = b.why;
+      d.bulk_stored = b.stored;
+      // The fit's pairs: the bulk band cells with a finite Bo_loc, as the run file stores them
+      // (/band_pairs) or, for a run file written before the geometric mask, recomputed.
+      if (b.stored && rec.has_field(d.window, "band_pairs")) {
         const std::vector<double> pairs = rec.field(d.window, "band_pairs");
         for (std::size_t i = 0; i + 1 < pairs.size(); i += 2) {
           d.pair_bo.push_back(pairs[i]);
           d.pair_phi.push_back(pairs[i + 1]);
         }
-      } else if (rec.has_field(d.window, "bo_local") && d.phi.size() == d.y.size() * d.z.size() && !d.phi.empty()) {
-        const std::vector<double> bo = rec.field(d.window, "bo_local");
-        FieldGrid g;
-        g.ny = static_cast<int>(d.y.size());
-        g.nz = static_cast<int>(d.z.size());
-        g.dy = d.y.size() > 1 ? d.y[1] - d.y[0] : 1.0;
-        g.dz = d.z.size() > 1 ? d.z[1] - d.z[0] : 1.0;
-        g.y0 = d.y.front() - 0.5 * g.dy;
-        g.z0 = d.z.front() - 0.5 * g.dz;
-        g.lx = 1.0;  // not used by the mask
-        const std::vector<std::uint8_t> bulk = bulk_cells(d.phi, g);
-        for (std::size_t c = 0; c < d.phi.size() && c < d.band.size() && c < bo.size(); ++c)
-          if (d.band[c] != 0 && bulk[c] && std::isfinite(bo[c])) {
-            d.pair_bo.push_back(bo[c]);
-            d.pair_phi.push_back(d.phi[c]);
-          }
+      } else {
+        for (std::size_t c : b.cells(BandSelection::geometric_bulk))
+          if (c < b.bo_local.size() && std::isfinite(b.bo_local[c]))
+            d.pair_bo.push_back(b.bo_local[c]), d.pair_phi.push_back(b.phi[c]);
       }
+      for (std::size_t c : b.cells(BandSelection::all_band))
+        if (c < b.bo_local.size() && std::isfinite(b.bo_local[c]))
+          d.all_bo.push_back(b.bo_local[c]), d.all_phi.push_back(b.phi[c]);
       d.has_fields = d.phi.size() == d.y.size() * d.z.size() && !d.phi.empty();
       if (!d.has_fields)
         d.problem = fmt::format("run {}: {}/phi does not match its y and z", r.id, p);
@@ -204,13 +204,14 @@ RunData load_run(const std::string& dir, const CatalogueRun& r, const Catalogue&
   } catch (const std::exception& e) {
     d.problem = fmt::format("run {}: {}", r.id, e.what());
   }
-  // The manager stores the scalar results when a run ends; a run file without them in the
-  // catalogue (copied in by hand) has them read here.
-  if (d.results.empty() && d.problem.empty()) {
+  // The scalar results, read again from the run file: the catalogue keeps them as they were
+  // computed when the run ended (band_phi over every band cell before issue 18), and a run file
+  // copied in by hand has none there. The catalogue's are the fallback.
+  if (d.problem.empty()) {
     try {
       d.results = read_run_results(d.file);
     } catch (const std::exception& e) {
-      d.results_problem = fmt::format("run {}: no scalar results: {}", r.id, e.what());
+      if (d.results.empty()) d.results_problem = fmt::format("run {}: no scalar results: {}", r.id, e.what());
     }
   }
   return d;
@@ -444,6 +445,11 @@ std::string phi_map(const RunData& r) {
   for (double v : r.z) m.y.push_back(v / d);
   m.values = r.phi;
   if (r.band.size() == r.phi.size()) m.mask = r.band;
+  if (r.bulk.size() == r.phi.size()) {
+    m.mask2 = r.bulk;
+    m.mask2_label = fmt::format("dashed: the bulk (≥ {:g} d_p above the glued floor, ≥ {:g} d_p under the surface)",
+                                kBulkAboveFloorDp, kBulkBelowSurfaceDp);
+  }
   m.lo = kPhiLo;
   m.hi = kPhiHi;
   m.empty_below = kPhiEmpty;
@@ -455,8 +461,11 @@ std::string phi_map(const RunData& r) {
 std::string phi_caption(const RunData& r) {
   return fmt::format(
       "φ(y, z) of run <code>{}</code>, averaged over x and the window t ∈ [{:g}, {:g}] s of shear "
-      "(/fields/{}).",
-      html_escape(r.run.id), r.t0, r.t1, r.window);
+      "(/fields/{}).{}",
+      html_escape(r.run.id), r.t0, r.t1, r.window,
+      r.bulk.size() == r.phi.size()
+          ? fmt::format(" The band's bulk ({}): {} band cells.", r.bulk_stored ? "stored" : "recomputed from the surface profile", r.pair_bo.size())
+          : fmt::format(" <span class=\"missing\">No bulk outlined: {}.</span>", html_escape(r.bulk_why)));
 }
 
 std::string snapshot_caption(const RunData& r, const SnapshotFrame& f) {
@@ -570,10 +579,14 @@ std::string phi_section(Report& rep, const StudyRuns& s) {
       "instead. "
       "Outlined in red: the shear band, the cells whose strain rate is at least 0.8 of the largest "
       "at "
-      "their height (paper eq. 8). Axes in mean bead diameters d_p. For each V, the smallest, a "
-      "middle "
+      "their height (paper eq. 8). Dashed black: the band's bulk, the cells whose centre lies at "
+      "least {:g} d_p above the top of the glued floor layer and at least {:g} d_p below the "
+      "surface z_surf(y) averaged over the field window (engine/observers/fields.hpp "
+      "geometric_bulk_cells), chosen by geometry, never by their φ; the band scalars and the Bo_c "
+      "fit use the band cells inside it. Axes in mean bead diameters d_p. For each V, the "
+      "smallest, a middle "
       "(nearest to the mean of the extremes) and the largest γ of the study.</p>\n",
-      kPhiLo, kPhiHi, kPhiEmpty);
+      kPhiLo, kPhiHi, kPhiEmpty, kBulkAboveFloorDp, kBulkBelowSurfaceDp);
   for (const auto& [v, runs] : s.speeds) {
     const double rho_mode = most_common_rho(runs);
     std::vector<double> gammas;
@@ -735,13 +748,52 @@ std::string equal_bo_section(Report& rep, const StudyRuns& s) {
   return body;
 }
 
-// φ against Bo_loc of the band cells at one V, both fits of eq. 9 and the paper's line; the fits'
-// rows of the table go to `fit_rows`.
+// A bootstrap interval "[lo, hi]" (hi may be ∞), or why there is none.
+std::string interval_text(const BondBootstrap& b, double lo, double hi, int digits = 4) {
+  if (!b.has_interval) return fmt::format("<span class=\"missing\">(no interval: {})</span>", html_escape(b.why));
+  auto end = [&](double x) { return std::isinf(x) ? std::string(x > 0 ? "∞" : "−∞") : num(x, digits); };
+  return fmt::format("[{}, {}]", end(lo), end(hi));
+}
+
+// One row of a fit table: V, the fit, the runs and points behind it, cells, φ0, Bo_c with their
+// bootstrap intervals, the paper's values and the residual rms; or why there is no fit.
+std::string fit_row(double v, const std::string& kind, const std::vector<FitRun>& runs, bool fixed,
+                    const std::string& paper_cell, Report& rep, const BondBootstrap** fitted,
+                    BondBootstrap& keep, std::string& error) {
+  std::size_t cells = 0, with = 0;
+  for (const FitRun& r : runs) cells += r.bo_local.size(), with += !r.bo_local.empty();
+  try {
+    keep = fit_bond_bootstrap(runs, fixed, kPaperPhi0);
+    *fitted = &keep;
+    const BondBootstrap& b = keep;
+    const BondFit& f = b.fit;
+    return fmt::format(
+        "<tr><td>{:g}</td><td>{}</td><td>{} ({} points)</td><td>{}</td><td>{}</td><td>{} {}</td>"
+        "<td>{}</td><td>{:.2f}</td><td>{}</td></tr>\n",
+        v, kind, b.runs, b.points, f.n,
+        fixed ? fmt::format("{:.4f} (fixed)", f.phi0)
+              : fmt::format("{:.4f} {}", f.phi0, interval_text(b, b.phi0_lo, b.phi0_hi)),
+        num(f.bo_c), interval_text(b, b.bo_c_lo, b.bo_c_hi), paper_cell, kPaperPhi0,
+        num(f.residual_rms, 3));
+  } catch (const std::invalid_argument& e) {
+    *fitted = nullptr;
+    error = e.what();
+    rep.note_missing(fmt::format("Bo_c fit ({}) at V = {:g} m/s: {}", kind, v, e.what()));
+    return fmt::format(
+        "<tr><td>{:g}</td><td>{}</td><td>{}</td><td>{}</td><td colspan=\"2\" class=\"missing\">no "
+        "fit: {}</td><td>{}</td><td>{:.2f}</td><td>—</td></tr>\n",
+        v, kind, with, cells, html_escape(e.what()), paper_cell, kPaperPhi0);
+  }
+}
+
+// φ against Bo_loc of the bulk band cells at one V, both fits of eq. 9 and the paper's line; the
+// fits' rows go to `fit_rows`, those of the paper's selection (every band cell) to `paper_rows`.
 std::string fit_figure(Report& rep, double v, const std::vector<const RunData*>& runs,
-                       std::string& fit_rows) {
-  std::vector<double> bo, phi;
+                       std::string& fit_rows, std::string& paper_rows) {
+  std::vector<FitRun> bulk_runs, all_runs;
+  std::size_t n_pairs = 0;
   plot::XYPlot p;
-  p.title = fmt::format("φ against Bo_loc, band cells, V = {:g} m/s", v);
+  p.title = fmt::format("φ against Bo_loc, the band's bulk cells, V = {:g} m/s", v);
   p.x_label = "Bo_loc";
   p.y_label = "φ";
   const LabelContext lc = label_context(runs);
@@ -757,16 +809,21 @@ std::string fit_figure(Report& rep, double v, const std::vector<const RunData*>&
     c.style = plot::Curve::Style::points;
     c.width_px = 2.8;
     c.color = plot::series_color(k++);
+    FitRun fr{r->run.id, r->point, {}, {}};
     for (std::size_t i = 0; i < r->pair_bo.size(); ++i) {
       if (!std::isfinite(r->pair_bo[i]) || !std::isfinite(r->pair_phi[i])) continue;
       c.x.push_back(r->pair_bo[i]);
       c.y.push_back(r->pair_phi[i]);
-      bo.push_back(r->pair_bo[i]);
-      phi.push_back(r->pair_phi[i]);
+      fr.bo_local.push_back(r->pair_bo[i]);
+      fr.phi.push_back(r->pair_phi[i]);
       x_hi = std::max(x_hi, r->pair_bo[i]);
       y_lo = std::min(y_lo, r->pair_phi[i]);
       y_hi = std::max(y_hi, r->pair_phi[i]);
     }
+    n_pairs += fr.bo_local.size();
+    bulk_runs.push_back(std::move(fr));
+    all_runs.push_back({r->run.id, r->point, r->all_bo, r->all_phi});
+    if (r->bulk.empty()) p.notes.push_back(fmt::format("no bulk: {}: {}", run_label(*r, lc), r->bulk_why));
     p.curves.push_back(std::move(c));
   }
   if (x_hi <= 0) x_hi = 1;
@@ -785,27 +842,18 @@ std::string fit_figure(Report& rep, double v, const std::vector<const RunData*>&
   const std::string paper_cell = paper ? fmt::format("{:.2f}", *paper) : "—";
   for (const bool fixed : {false, true}) {
     const std::string kind = fixed ? fmt::format("φ0 fixed at {:.2f}", kPaperPhi0) : "φ0 free";
-    try {
-      const BondFit f = fixed ? fit_bond_fixed(bo, phi, kPaperPhi0) : fit_bond_free(bo, phi);
-      line(fmt::format("fit, {}: Bo_c = {:.4g}", kind, f.bo_c), f.phi0, f.slope, Rgb{0, 0, 0},
-           fixed);
-      fit_rows += fmt::format(
-          "<tr><td>{:g}</td><td>{}</td><td>{}</td><td>{}</td><td>{}</td><td>{}</td><td>{}</td>"
-          "<td>{}</td></tr>\n",
-          v, kind, f.n,
-          fixed ? fmt::format("{:.4f} (fixed)", f.phi0)
-                : fmt::format("{:.4f} [{:.4f}, {:.4f}]", f.phi0, f.phi0_lo, f.phi0_hi),
-          fmt::format("{} [{}, {}]", num(f.bo_c), num(f.bo_c_lo), num(f.bo_c_hi)), paper_cell,
-          fmt::format("{:.2f}", kPaperPhi0), num(f.residual_rms, 3));
-    } catch (const std::invalid_argument& e) {
-      fit_rows += fmt::format(
-          "<tr><td>{:g}</td><td>{}</td><td>{}</td><td colspan=\"2\" class=\"missing\">no fit: "
-          "{}</td>"
-          "<td>{}</td><td>{:.2f}</td><td>—</td></tr>\n",
-          v, kind, bo.size(), html_escape(e.what()), paper_cell, kPaperPhi0);
-      rep.note_missing(fmt::format("Bo_c fit ({}) at V = {:g} m/s: {}", kind, v, e.what()));
-      p.notes.push_back(fmt::format("no fit ({}): {}", kind, e.what()));
+    const BondBootstrap* b = nullptr;
+    BondBootstrap keep;
+    std::string error;
+    fit_rows += fit_row(v, kind, bulk_runs, fixed, paper_cell, rep, &b, keep, error);
+    if (b) {
+      line(fmt::format("fit, {}: Bo_c = {:.4g} ({} runs)", kind, b->fit.bo_c, b->runs), b->fit.phi0,
+           b->fit.slope, Rgb{0, 0, 0}, fixed);
+    } else {
+      p.notes.push_back(fmt::format("no fit ({}): {}", kind, error));
     }
+    BondBootstrap keep_all;
+    paper_rows += fit_row(v, "every band cell, " + kind, all_runs, fixed, paper_cell, rep, &b, keep_all, error);
   }
   if (paper)
     line(fmt::format("paper: Bo_c = {:.2f}", *paper), kPaperPhi0, -kPaperPhi0 / *paper,
@@ -813,30 +861,42 @@ std::string fit_figure(Report& rep, double v, const std::vector<const RunData*>&
   p.height = 440 + 16.0 * static_cast<double>(p.notes.size());
   p.width = 860;
   return rep.figure(fmt::format("phi_bo_V{:g}", v), plot::render(p),
-                    fmt::format("φ against Bo_loc of the shear-band cells at V = {:g} m/s ({}), "
-                                "{} points.",
-                                v, paper_figure(v, "10a", "10b"), bo.size()));
+                    fmt::format("φ against Bo_loc of the band's bulk cells at V = {:g} m/s ({}), "
+                                "{} points from {} runs.",
+                                v, paper_figure(v, "10a", "10b"), n_pairs, bulk_runs.size()));
 }
 
 std::string fit_section(Report& rep, const StudyRuns& s) {
   std::string body =
       heading("fit", "φ against the local Bond number, critical Bo_c (paper Fig. 10, eq. 9)");
+  const BootstrapOptions bo;
   body += fmt::format(
-      "<p>Each point is one shear-band cell of a run's last field window: its local Bond number "
-      "Bo_loc = F_max / (p ⟨d⟩²) and its φ. Fitted to all points at one V: φ = φ0 (1 − Bo_loc / "
-      "Bo_c) "
-      "with φ0 free (solid black, least squares φ = a + b Bo_loc) and with φ0 fixed at {:.2f} "
-      "(dashed "
-      "black, through φ0 at Bo_loc = 0); grey: the paper's line (φ0 = {:.2f}, Bo_c = 80.58 at V = "
-      "0.016 m/s, 159.11 at 0.16 m/s). Intervals are 95 % (Student t; Bo_c by the delta "
-      "method).</p>\n",
-      kPaperPhi0, kPaperPhi0);
-  std::string fit_rows;
-  for (const auto& [v, runs] : s.speeds) body += fit_figure(rep, v, runs, fit_rows);
+      "<p>Each point is one cell of a run's last field window that is in the shear band and in "
+      "its bulk (dashed on the φ maps: at least {:g} d_p above the glued floor, at least {:g} d_p "
+      "below the surface), with its local Bond number Bo_loc = F_max / (p ⟨d⟩²) and its φ. The "
+      "cells are chosen by geometry only: the φ &lt; 0.75 × median drop of earlier versions, which "
+      "removed the most dilated cells and so flattened the slope, is gone. Fitted to all points at "
+      "one V: φ = φ0 (1 − Bo_loc / Bo_c) with φ0 free (solid black, least squares φ = a + b "
+      "Bo_loc) and with φ0 fixed at {:.2f} (dashed black, through φ0 at Bo_loc = 0); grey: the "
+      "paper's line (φ0 = {:.2f}, Bo_c = 80.58 at V = 0.016 m/s, 159.11 at 0.16 m/s).</p>\n"
+      "<p>Intervals: {:g} % percentile intervals of a bootstrap over runs ({} resamples of whole "
+      "runs, seed {}; study/analysis.hpp fit_bond_bootstrap): the cells of one run share its "
+      "realisation, so the runs, not the cells, are the independent samples, and the table says "
+      "how many runs (and points) each fit rests on. With fewer than {} runs there is no interval. "
+      "An upper end ∞: in more than {:g} % of the resamples φ did not fall with Bo_loc, so the data "
+      "do not bound Bo_c from above.</p>\n",
+      kBulkAboveFloorDp, kBulkBelowSurfaceDp, kPaperPhi0, kPaperPhi0, 100 * bo.level, bo.resamples,
+      bo.seed, bo.min_units, 50 * (1 - bo.level));
+  std::string fit_rows, paper_rows;
+  for (const auto& [v, runs] : s.speeds) body += fit_figure(rep, v, runs, fit_rows, paper_rows);
+  const std::string header =
+      "<tr><th>V (m/s)</th><th>fit</th><th>runs (points)</th><th>cells</th><th>φ0 [95 %]</th>"
+      "<th>Bo_c [95 %]</th><th>paper Bo_c</th><th>paper φ0</th><th>residual rms</th></tr>\n";
+  body += "<table>" + header + fit_rows + "</table>\n";
   body +=
-      "<table><tr><th>V (m/s)</th><th>fit</th><th>pairs</th><th>φ0 [95 %]</th><th>Bo_c [95 %]</th>"
-      "<th>paper Bo_c</th><th>paper φ0</th><th>residual rms</th></tr>\n" +
-      fit_rows + "</table>\n";
+      "<p>The paper's selection, every shear-band cell (the floor row and the partly filled "
+      "surface cells included, where p → 0 makes Bo_loc diverge), for comparison:</p>\n<table>" +
+      header + paper_rows + "</table>\n";
   return body;
 }
 
@@ -845,43 +905,78 @@ std::string collapse_section(Report& rep, const StudyRuns& s) {
   std::string body = heading("collapse", "Collapse at equal Bo: verdicts");
   std::vector<CollapseSource> sources;
   for (const RunData* r : s.all) {
-    CollapseSource c{r->run.id, r->run.bond, r->run.gamma, r->run.rho_p, r->run.v_shear, {}, {}, {}};
+    CollapseSource c;
+    c.id = r->run.id;
+    c.point = r->point;
+    c.bond = r->run.bond, c.gamma = r->run.gamma, c.rho_p = r->run.rho_p, c.v_shear = r->run.v_shear;
     if (r->has_series) c.t = r->t, c.a_over_a0 = r->a;
-    if (r->has_fields) c.phi = r->phi;
+    if (const auto it = r->results.find("stationary_stop"); it != r->results.end()) c.stationary_stop = it->second;
+    const auto phi = r->results.find("band_phi");
+    c.band_phi = phi == r->results.end() ? kNaN : phi->second;
     sources.push_back(c);
   }
   const CollapseInputs in = collapse_inputs(sources);
+  const CollapseOptions opt;
   body += fmt::format(
-      "<p>collapse_check (study/analysis.hpp) over the runs with a series: runs at one V whose "
-      "Bo "
-      "agrees to {:g} % form a group; a group passes when its stationary A/A0 (mean over the "
-      "last "
-      "quarter of the shear time, block-averaging error) and φ fields differ by less than half "
-      "the difference to the nearest other Bo (absolute thresholds when there is none).</p>\n",
-      100 * kEqualBoTolerance);
+      "<p>collapse_check (study/analysis.hpp) over the runs with a series. Runs at one V whose Bo "
+      "agrees to {:g} % and that hold at least two different (γ, ρp) form a group (replicas of "
+      "one material are not a group; Bo = 0 gets no verdict). Observables per run: the stationary "
+      "A/A0 (mean over the last quarter of the shear time) and band φ (the mean over the band's "
+      "bulk cells). Replicas of a point (runs that differ only in their seed) are the noise: the "
+      "group's points are compared by a one-way analysis of variance over their replicas, the "
+      "group against the nearest other Bo and against Bo = 0 by Welch's t test, each at p &lt; "
+      "{:g} / (observables measured). Three answers: <b>collapse</b> when the points agree AND "
+      "the group differs significantly from both its neighbouring Bo and Bo = 0 (so that the "
+      "agreement is not the absence of any signal); <b>no collapse</b> when the points differ "
+      "significantly; <b>inconclusive</b> when a run is not stationary (stop_when_stationary, or "
+      "at least {} samples in the last quarter without a significant drift), a point has fewer "
+      "than {} replicas, or there is no significant signal.</p>\n",
+      100 * opt.rel_tol, opt.alpha, kMinStationarySamples, opt.min_replicas);
   try {
-    const std::vector<CollapseVerdict> verdicts = collapse_check(in.runs, 0.5, kEqualBoTolerance);
+    const std::vector<CollapseVerdict> verdicts = collapse_check(in.runs, opt);
     if (verdicts.empty()) {
       body +=
-          "<p class=\"missing\">No verdict: no Bo has two or more runs at the same V, so nothing "
-          "can collapse or fail to.</p>\n";
-      rep.note_missing("collapse check: no Bo with two or more runs at one V");
+          "<p class=\"missing\">No verdict: no Bo &gt; 0 at one V has runs of two or more "
+          "different (γ, ρp), so nothing can collapse or fail to.</p>\n";
+      rep.note_missing("collapse check: no Bo > 0 with two or more (γ, ρp) at one V");
     } else {
       body +=
-          "<table><tr><th>V (m/s)</th><th>Bo</th><th>runs</th><th>max ΔA/A0</th><th>φ rms "
-          "diff.</th><th>threshold A/A0</th><th>threshold "
-          "φ</th><th>verdict</th><th>explanation</th>"
-          "</tr>\n";
+          "<table><tr><th>V (m/s)</th><th>Bo</th><th>points (runs)</th><th>compared with</th>"
+          "<th>numbers</th><th>verdict</th><th>reason</th></tr>\n";
       for (const CollapseVerdict& c : verdicts) {
-        std::string ids;
-        for (const auto& id : c.ids) ids += (ids.empty() ? "" : "<br>") + html_escape(id);
+        std::string points;
+        for (std::size_t p = 0; p < c.points.size(); ++p) {
+          std::size_t n = 0;
+          for (const CollapseObservable& o : c.observables) n = std::max(n, o.points[p].n);
+          points += fmt::format("{}{} ({})", points.empty() ? "" : "<br>", html_escape(c.points[p]), n);
+        }
+        const std::string against = fmt::format(
+            "{}<br>{}",
+            std::isfinite(c.neighbour_bond) ? fmt::format("Bo {:.4g} ({} runs)", c.neighbour_bond, c.neighbour_ids.size())
+                                            : std::string("no other Bo &gt; 0"),
+            c.has_dry ? fmt::format("Bo 0 ({} runs)", c.dry_ids.size()) : std::string("no Bo = 0 run"));
+        std::string numbers;
+        for (const CollapseObservable& o : c.observables) {
+          std::string means;
+          for (const ReplicaMean& m : o.points)
+            means += fmt::format("{}{}", means.empty() ? "" : ", ",
+                                 m.has_interval() ? fmt::format("{} [{}, {}]", num(m.mean), num(m.lo), num(m.hi))
+                                 : m.n == 1       ? num(m.mean) + " (1 run: no interval)"
+                                                  : std::string("none"));
+          numbers += fmt::format(
+              "{}<b>{}</b>: {}; within p = {}; Δ to Bo {} = {} (p = {}); Δ to Bo 0 = {} (p = {})",
+              numbers.empty() ? "" : "<br>", html_escape(o.name), means, num(o.within_p, 2),
+              num(c.neighbour_bond), num(o.neighbour_diff, 3), num(o.neighbour_p, 2),
+              num(o.dry_diff, 3), num(o.dry_p, 2));
+        }
+        const char* css = c.answer == CollapseAnswer::collapse      ? "pass"
+                          : c.answer == CollapseAnswer::no_collapse ? "fail"
+                                                                    : "missing";
         body += fmt::format(
-            "<tr><td>{:g}</td><td>{:.4g}</td><td><code>{}</code></td><td>{}</td><td>{}</"
-            "td><td>{}</td>"
-            "<td>{}</td><td class=\"{}\">{}</td><td>{}</td></tr>\n",
-            c.v_shear, c.bond, ids, num(c.max_a_diff, 3), num(c.phi_rms_diff, 3),
-            num(c.threshold_a, 3), num(c.threshold_phi, 3), c.pass ? "pass" : "fail",
-            c.pass ? "pass" : "fail", html_escape(c.explanation));
+            "<tr><td>{:g}</td><td>{:.4g}</td><td>{}</td><td>{}</td><td>{}</td><td class=\"{}\">{}</td>"
+            "<td>{}</td></tr>\n",
+            c.v_shear, c.bond, points, against, numbers, css, collapse_answer_name(c.answer),
+            html_escape(c.reason));
       }
       body += "</table>\n";
     }
@@ -893,6 +988,50 @@ std::string collapse_section(Report& rep, const StudyRuns& s) {
     body += fmt::format("<p class=\"missing\">Left out of the check: {}</p>\n", html_escape(l));
     rep.note_missing("collapse check: left out " + l);
   }
+  return body;
+}
+
+// The points of the study (replicas of one point: runs that differ only in their seed), with
+// the mean of each observable over the point's done runs and its 95 % t interval; a single run
+// has a value without an interval, and the table says so.
+std::string point_table_section(const StudyRuns& s) {
+  std::string body = heading("points", "Points: means over replicas");
+  body +=
+      "<p>One row per point; the replicas of a point are its runs that differ only in their seed "
+      "(study/analysis.hpp replica_point_key). Each value is the mean over the point's done runs "
+      "with its 95 % t interval from their spread (mean ± t(0.975, n − 1) sd/√n); the "
+      "run-to-run spread is the noise of every comparison in this report. A point with one run "
+      "has a value and no interval: one run says nothing about that noise.</p>\n";
+  static const std::vector<std::pair<const char*, const char*>> keys{
+      {"A_over_A0_stationary", "A/A0 stationary"}, {"band_phi", "band φ (bulk)"},
+      {"band_bo_local", "band Bo_loc (median)"}, {"heave_dp", "heave (d_p)"},
+      {"band_width_max_dp", "W max (d_p)"}};
+  std::vector<std::string> point_keys;
+  for (const RunData* r : s.all) point_keys.push_back(r->point);
+  std::string head = "<tr><th>Bo</th><th>γ (N/m)</th><th>ρp (kg/m³)</th><th>V (m/s)</th><th>runs done</th>";
+  for (const auto& [k, label] : keys) head += fmt::format("<th>{} [95 %]</th>", label);
+  body += "<table>" + head + "</tr>\n";
+  for (const std::vector<std::size_t>& g : group_by_key(point_keys)) {
+    const RunData& first = *s.all[g.front()];
+    std::size_t done = 0;
+    for (std::size_t i : g) done += s.all[i]->done();
+    std::string row = fmt::format("<tr><td>{:.4g}</td><td>{:g}</td><td>{:g}</td><td>{:g}</td><td>{} of {}</td>",
+                                  first.run.bond, first.run.gamma, first.run.rho_p, first.run.v_shear, done, g.size());
+    for (const auto& [k, label] : keys) {
+      std::vector<double> x;
+      for (std::size_t i : g) {
+        if (!s.all[i]->done()) continue;
+        const auto it = s.all[i]->results.find(k);
+        if (it != s.all[i]->results.end()) x.push_back(it->second);
+      }
+      const ReplicaMean m = replica_mean(x);
+      row += m.has_interval() ? fmt::format("<td>{} [{}, {}] (n {})</td>", num(m.mean), num(m.lo), num(m.hi), m.n)
+             : m.n == 1       ? fmt::format("<td>{} <span class=\"missing\">(1 run: no interval)</span></td>", num(m.mean))
+                              : std::string("<td>—</td>");
+    }
+    body += row + "</tr>\n";
+  }
+  body += "</table>\n";
   return body;
 }
 
@@ -1029,7 +1168,7 @@ std::string page_head(const StudyRuns& s, const ReportOutcome& out) {
       "href=\"#regime\">regime</a> · <a "
       "href=\"#snapshots\">snapshots</a> · <a href=\"#equal-bo\">equal Bo</a> · <a "
       "href=\"#fit\">Bo_c "
-      "fit</a> · <a href=\"#collapse\">collapse</a> · <a href=\"#runs\">runs</a> · <a "
+      "fit</a> · <a href=\"#collapse\">collapse</a> · <a href=\"#points\">points</a> · <a href=\"#runs\">runs</a> · <a "
       "href=\"#provenance\">provenance</a></p>\n";
   head += "<h2 id=\"missing\">Missing data</h2>\n";
   if (out.missing.empty()) {
@@ -1079,6 +1218,7 @@ ReportOutcome write_study_report(const ReportOptions& o) {
   body += equal_bo_section(rep, runs);
   body += fit_section(rep, runs);
   body += collapse_section(rep, runs);
+  body += point_table_section(runs);
   body += run_table_section(runs, cat);
   body += provenance_section(runs, cat, o.dir);
 

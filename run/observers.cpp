@@ -80,8 +80,8 @@ void SeriesObserver::write(RunRecord& record, const System&) const {
 
 // ---- Fields --------------------------------------------------------------------------------------
 
-FieldsObserver::FieldsObserver(const Scene& scene)
-    : scene_(scene), image_y_(scene.periodic[1]), image_z_(scene.periodic[2]) {
+FieldsObserver::FieldsObserver(const Scene& scene, const CellSeries* series)
+    : scene_(scene), series_(series), image_y_(scene.periodic[1]), image_z_(scene.periodic[2]) {
   // One accumulator per time window, on cells of cell_dp mean diameters filling the domain in
   // (y, z).
   const SceneFieldGrid sg = scene_field_grid(scene);
@@ -195,10 +195,24 @@ void FieldsObserver::write(RunRecord& record, const System&) const {
     int s = 0;
     for (int a = 0; a < 3; ++a)
       for (int b = a; b < 3; ++b) out.sigma[s++] = mark(w.stress.sigma(a, b));
-    // The (Bo_loc, phi) pairs of the band cells for the fit: not the surface, not the floor.
-    const std::vector<std::uint8_t> bulk = bulk_cells(out.phi, g);
+    // The band's bulk by geometry: a diameter above the glued floor, two below the surface of
+    // the window (the series' profiles averaged over it), never chosen by φ; the (Bo_loc, φ)
+    // pairs of the fit are its band cells.
+    out.z_surf.assign(static_cast<std::size_t>(g.ny), std::nan(""));
+    if (series_ && series_->samples() > 0) {
+      const std::size_t cols = CellSeries::columns().size();
+      std::vector<double> t;
+      for (std::size_t i = 0; i + cols <= series_->rows().size(); i += cols) t.push_back(series_->rows()[i]);
+      out.z_surf = window_surface(series_->strip_centres(), series_->profiles(), t, w.t0, w.t1, g);
+    }
+    out.floor_top = scene_floor_top(scene_);
+    out.d_mean = d_mean_;
+    out.above_floor_dp = kBulkAboveFloorDp;
+    out.below_surface_dp = kBulkBelowSurfaceDp;
+    const std::vector<std::uint8_t> bulk = geometric_bulk_cells(g, out.floor_top, d_mean_, out.z_surf);
+    out.bulk.assign(bulk.begin(), bulk.end());
     for (std::size_t c = 0; c < band.size(); ++c)
-      if (band[c] && bulk[c] && std::isfinite(out.bo_local[c]))
+      if (band[c] && bulk[c] && std::isfinite(out.bo_local[c]) && std::isfinite(out.phi[c]))
         out.band_pairs.insert(out.band_pairs.end(), {out.bo_local[c], out.phi[c]});
     out.y.resize(out.ny);
     out.z.resize(static_cast<std::size_t>(g.nz));
@@ -329,14 +343,16 @@ void StationarityObserver::write(RunRecord& record, const System& end) const {
 
 std::vector<std::unique_ptr<Observer>> make_observers(const Scene& scene, long n_steps) {
   std::vector<std::unique_ptr<Observer>> out;
-  if (scene.fields) out.push_back(std::make_unique<FieldsObserver>(scene));
-  out.push_back(std::make_unique<TracesObserver>(scene, n_steps));
+  // The series first (the fields' bulk reads its surface profiles), in the same calling order.
+  std::unique_ptr<SeriesObserver> s;
   const CellSeries* series = nullptr;
   if (scene.series) {
-    auto s = std::make_unique<SeriesObserver>(scene);
+    s = std::make_unique<SeriesObserver>(scene);
     series = &s->series();
-    out.push_back(std::move(s));
   }
+  if (scene.fields) out.push_back(std::make_unique<FieldsObserver>(scene, series));
+  out.push_back(std::make_unique<TracesObserver>(scene, n_steps));
+  if (s) out.push_back(std::move(s));
   if (scene.snapshots) out.push_back(std::make_unique<SnapshotsObserver>(scene));
   if (scene.stop_when_stationary) out.push_back(std::make_unique<StationarityObserver>(scene, series));
   return out;

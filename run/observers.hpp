@@ -6,7 +6,8 @@
 //                        the surface profile), at shear step 0 and every `every` seconds
 //   FieldsObserver       [output.fields]: φ, v and σ per time window (FieldAccumulator,
 //                        StressAccumulator) with periodic images, and per window the strain rate,
-//                        the shear band, the local Bond number and the band's (Bo_loc, φ) pairs
+//                        the shear band, the local Bond number, the band's bulk by geometry and
+//                        its (Bo_loc, φ) pairs
 //   SnapshotsObserver    [output.snapshots]: particle states at the requested times (+ run.xdmf)
 //   StationarityObserver stop_when_stationary: StationarityMonitor, fed by the series' A/A0
 // make_observers builds those the scene asks for, in the order the driver calls them.
@@ -66,10 +67,13 @@ class SeriesObserver : public Observer {
 
 // The field windows; checkpoint entries fields/<q>/ and stress/<q>/. Samples are taken at the end
 // of steps k >= 1 that are multiples of `every` inside a window (the stress needs the contact
-// forces of that step, which the engine lists only while asked: needs_contacts()).
+// forces of that step, which the engine lists only while asked: needs_contacts()). The band's
+// bulk of each window (geometric_bulk_cells) lies on the surface of the run's series averaged
+// over the window (window_surface): `series` is the run's CellSeries, read when the windows are
+// written; without one (no [output.series]) no surface is known and no cell is bulk.
 class FieldsObserver : public Observer {
  public:
-  explicit FieldsObserver(const Scene& scene);
+  explicit FieldsObserver(const Scene& scene, const CellSeries* series = nullptr);
   void begin(const System&) override {}
   bool needs_contacts(long k) const override { return due(k); }
   bool due(long k) const override;
@@ -88,6 +92,7 @@ class FieldsObserver : public Observer {
   std::vector<Vec3> shifts(double y_lo, double y_hi, double z_lo, double z_hi) const;
 
   const Scene& scene_;
+  const CellSeries* series_ = nullptr;
   std::vector<Window> windows_;
   long every_ = 1;
   double d_mean_ = 0;

@@ -141,8 +141,14 @@ void RunRecord::write_field_window(std::size_t k, const FieldWindow& w) {
   f.write_table(p + "/bo_local", w.bo_local, ny, {});
   static const char* const kSigma[6] = {"xx", "xy", "xz", "yy", "yz", "zz"};
   for (int c = 0; c < 6; ++c) f.write_table(fmt::format("{}/sigma_{}", p, kSigma[c]), w.sigma[c], ny, {});
+  f.write_table(p + "/bulk", w.bulk, ny, {});
+  f.write_table(p + "/z_surf", w.z_surf, 1, {"z_surf"});
   f.write_table(p + "/band_pairs", w.band_pairs, 2, {"bo_local", "phi"});
-  f.set_attribute(p, "band_pairs_cells", "band and bulk");  // engine/observers/fields.hpp bulk_cells
+  f.set_attribute(p, "band_pairs_cells", kBandPairsGeometric);  // fields.hpp geometric_bulk_cells
+  f.set_attribute(p, "bulk_floor_top", w.floor_top);
+  f.set_attribute(p, "bulk_d_mean", w.d_mean);
+  f.set_attribute(p, "bulk_above_floor_dp", w.above_floor_dp);
+  f.set_attribute(p, "bulk_below_surface_dp", w.below_surface_dp);
   f.write_table(p + "/y", w.y, 1, {"y"});
   f.write_table(p + "/z", w.z, 1, {"z"});
   f.set_attribute(p, "t0", w.t0);
@@ -219,6 +225,7 @@ RunRecord::Scalars RunRecord::scalars() const {
   s.stationary_stop = attribute(kStationarity, "stopped");
   s.stationary_time = attribute(kStationarity, "time");
   s.v_shear = attribute(kCell, "v_shear");
+  s.glued_particles = attribute(kCell, "glued_particles");
   s.dt = attribute(kDerived, "dt");
   s.steps_per_collision = attribute(kDerived, "steps_per_collision");
   if (!s.steps_per_collision && s.dt)  // written before the attribute was

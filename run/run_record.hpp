@@ -24,9 +24,17 @@
 //   /series            ([output.series]) the table of CellSeries::columns(), attribute
 //                      every_steps; /surface/z_surf (samples x strips), /surface/y (strips)
 //   /fields/<k>        ([output.fields]) window k: tables phi, vx, vy, vz, strain_rate, band,
-//                      samples, pressure, bo_local, sigma_xx .. sigma_zz (ny columns, row k*ny+j),
-//                      band_pairs (bo_local, phi of the band and bulk cells), y, z; attributes
-//                      t0, t1, samples, band_pairs_cells
+//                      samples, pressure, bo_local, sigma_xx .. sigma_zz, bulk (ny columns, row
+//                      k*ny+j), z_surf (one per column), band_pairs (bo_local, phi of the band
+//                      cells that are bulk, with a finite Bo_loc), y, z; attributes t0, t1,
+//                      samples, band_pairs_cells, bulk_floor_top, bulk_d_mean,
+//                      bulk_above_floor_dp, bulk_below_surface_dp. bulk is the band's bulk by
+//                      geometry (engine/observers/fields.hpp geometric_bulk_cells) on z_surf, the
+//                      surface averaged over the window (window_surface). band_pairs_cells says
+//                      which cells band_pairs holds: kBandPairsGeometric, or, in run files
+//                      written before bulk and z_surf existed, "band and bulk" (the φ-based
+//                      bulk_cells): the readers (study/results.hpp read_band_bulk) recompute
+//                      the geometric mask for those
 //   /snapshots/<k>     ([output.snapshots]) tables position, velocity, radius, id, fixed;
 //                      attribute time
 //   /trace/<id>        ([[output.trace]]) N x 16 table t,x,y,z,vx,vy,vz,wx,wy,wz,fx,fy,fz,tx,ty,tz;
@@ -47,6 +55,9 @@
 #include "db/run_file.hpp"
 
 namespace wetdem {
+
+// band_pairs_cells of a window whose band_pairs and bulk use the geometric bulk.
+inline constexpr const char* kBandPairsGeometric = "band and geometric bulk";
 
 class RunRecord {
  public:
@@ -90,6 +101,10 @@ class RunRecord {
     std::vector<double> phi, vx, vy, vz, strain_rate, band, mass_samples, pressure, bo_local;
     std::vector<double> sigma[6];  // xx, xy, xz, yy, yz, zz
     std::vector<double> band_pairs;  // (bo_local, phi) rows
+    std::vector<double> bulk;        // geometric bulk mask, per cell (0 / 1)
+    std::vector<double> z_surf;      // surface over the window, per column (NaN: unknown), m
+    double floor_top = 0, d_mean = 0;                 // m, of the bulk mask
+    double above_floor_dp = 0, below_surface_dp = 0;  // its margins
     std::vector<double> y, z;        // cell centres
     double t0 = 0, t1 = 0;
     std::size_t samples = 0;
@@ -132,7 +147,7 @@ class RunRecord {
   struct Scalars {
     std::optional<double> shear_time, steps_run, wall_seconds, particle_steps_per_second,
         particles, deposition_time, deposition_settled, deposition_wall_seconds, stationary_stop,
-        stationary_time, v_shear, dt, steps_per_collision;
+        stationary_time, v_shear, glued_particles, dt, steps_per_collision;
   };
   Scalars scalars() const;
 

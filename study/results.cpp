@@ -1,6 +1,8 @@
 #include "study/results.hpp"
 
 #include <fmt/format.h>
+#include <gsl/gsl_statistics_double.h>
+#include <toml++/toml.h>
 
 #include <algorithm>
 #include <cmath>
@@ -9,6 +11,8 @@
 #include <stdexcept>
 #include <vector>
 
+#include "engine/cell.hpp"
+#include "engine/observers/fields.hpp"
 #include "run/run_record.hpp"
 #include "study/analysis.hpp"
 #include "study/regime.hpp"
@@ -16,6 +20,112 @@
 namespace wetdem {
 
 int last_field_window(const std::string& file) { return RunRecord::open(file).field_window(); }
+
+std::vector<std::size_t> BandBulk::cells(BandSelection selection) const {
+  std::vector<std::size_t> out;
+  std::vector<std::uint8_t> mask;
+  if (selection == BandSelection::phi_bulk && !y.empty() && phi.size() == y.size() * z.size()) {
+    FieldGrid g;
+    g.ny = static_cast<int>(y.size());
+    g.nz = static_cast<int>(z.size());
+    g.dy = y.size() > 1 ? y[1] - y[0] : 1.0;
+    g.dz = z.size() > 1 ? z[1] - z[0] : 1.0;
+    g.y0 = y.front() - 0.5 * g.dy;
+    g.z0 = z.front() - 0.5 * g.dz;
+    g.lx = 1.0;  // not used by the mask
+    mask = bulk_cells(phi, g);
+  }
+  for (std::size_t c = 0; c < phi.size() && c < band.size(); ++c) {
+    if (band[c] == 0 || !std::isfinite(phi[c])) continue;
+    if (selection == BandSelection::geometric_bulk && !(c < bulk.size() && bulk[c])) continue;
+    if (selection == BandSelection::phi_bulk && !(c < mask.size() && mask[c])) continue;
+    out.push_back(c);
+  }
+  return out;
+}
+
+BandBulk read_band_bulk(const std::string& file, int k) {
+  const RunRecord rec = RunRecord::open(file);
+  BandBulk b;
+  b.phi = rec.field(k, "phi");
+  b.band = rec.field(k, "band");
+  if (rec.has_field(k, "bo_local")) b.bo_local = rec.field(k, "bo_local");
+  const std::string p = RunRecord::field_window_path(k);
+  if (!rec.has_field(k, "y") || !rec.has_field(k, "z")) {
+    b.why = fmt::format("{} has no cell centres y, z", p);
+    return b;
+  }
+  b.y = rec.field(k, "y");
+  b.z = rec.field(k, "z");
+  if (b.y.empty() || b.z.empty() || b.phi.size() != b.y.size() * b.z.size()) {
+    b.why = fmt::format("{}/phi does not match its y and z", p);
+    return b;
+  }
+  const auto attrs = rec.field_string_attributes(k);
+  const auto kind = attrs.find("band_pairs_cells");
+  if (kind != attrs.end() && kind->second == kBandPairsGeometric && rec.has_field(k, "bulk") &&
+      rec.has_field(k, "z_surf")) {
+    const std::vector<double> mask = rec.field(k, "bulk");
+    b.bulk.assign(mask.begin(), mask.end());
+    b.z_surf = rec.field(k, "z_surf");
+    b.floor_top = rec.field_attribute(k, "bulk_floor_top");
+    b.d_mean = rec.field_attribute(k, "bulk_d_mean");
+    b.stored = true;
+    if (b.bulk.size() != b.phi.size()) {
+      b.bulk.clear();
+      b.why = fmt::format("{}/bulk does not match its grid", p);
+    }
+    return b;
+  }
+  // Written before the mask: recompute it as wetdem run now writes it (run/observers.cpp).
+  double d_min = 0, d_max = 0;
+  if (rec.has("/scene/text")) {
+    try {
+      const toml::table t = toml::parse(rec.scene_text());
+      d_min = t["cell"]["diameter_min"].value_or(0.0);
+      d_max = t["cell"]["diameter_max"].value_or(0.0);
+    } catch (const toml::parse_error&) {
+    }
+  }
+  const auto surface = rec.surface();
+  if (!(d_min > 0 && d_max > 0)) {
+    b.why = "no [cell] diameters in /scene/text: not a shear-cell run";
+    return b;
+  }
+  if (!surface) {
+    b.why = "no surface profile (no [output.series])";
+    return b;
+  }
+  b.d_mean = 0.5 * (d_min + d_max);
+  // /cell glued_particles: rough walls glue grains, also on the floor (engine/cell.hpp
+  // glued_floor_top); a cell on z >= 0 (engine/scene_reader.cpp). Without the record: rough, the
+  // default, whose margin is the larger.
+  CellSpec spec;
+  spec.diameter_max = d_max;
+  spec.rough_walls = rec.scalars().glued_particles.value_or(1) > 0;
+  b.floor_top = glued_floor_top(spec);
+  FieldGrid g;
+  g.ny = static_cast<int>(b.y.size());
+  g.nz = static_cast<int>(b.z.size());
+  g.dy = b.y.size() > 1 ? b.y[1] - b.y[0] : b.d_mean;
+  g.dz = b.z.size() > 1 ? b.z[1] - b.z[0] : b.d_mean;
+  g.y0 = b.y.front() - 0.5 * g.dy;
+  g.z0 = b.z.front() - 0.5 * g.dz;
+  g.lx = 1.0;  // not used by the mask
+  const RunRecord::Table series = *rec.series();
+  std::vector<double> t;
+  for (std::size_t i = 0; series.cols > 0 && i + series.cols <= series.rows.size(); i += series.cols)
+    t.push_back(series.rows[i]);
+  try {
+    b.z_surf = window_surface(surface->strip_y, surface->z_surf, t, rec.field_attribute(k, "t0"),
+                              rec.field_attribute(k, "t1"), g);
+    b.bulk = geometric_bulk_cells(g, b.floor_top, b.d_mean, b.z_surf);
+  } catch (const std::invalid_argument& e) {
+    b.bulk.clear();
+    b.why = fmt::format("{}: {}", p, e.what());
+  }
+  return b;
+}
 
 std::map<std::string, double> read_run_results(const std::string& file) {
   const RunRecord rec = RunRecord::open(file);
@@ -56,22 +166,30 @@ std::map<std::string, double> read_run_results(const std::string& file) {
     }
   }
 
-  // The field window of the results (RunRecord::field_window).
+  // The field window of the results (RunRecord::field_window): the band, and its bulk.
   const int last = rec.field_window();
   if (last >= 0) {
-    const std::vector<double> phi = rec.field(last, "phi");
-    const std::vector<double> band = rec.field(last, "band");
-    const std::vector<double> bo = rec.field(last, "bo_local");
-    double sum_phi = 0, sum_bo = 0;
-    int n_phi = 0, n_bo = 0;
-    for (std::size_t c = 0; c < phi.size() && c < band.size(); ++c) {
-      if (band[c] == 0 || !std::isfinite(phi[c])) continue;
-      sum_phi += phi[c], ++n_phi;
-      if (c < bo.size() && std::isfinite(bo[c])) sum_bo += bo[c], ++n_bo;
+    const BandBulk b = read_band_bulk(file, last);
+    const std::vector<std::size_t> all = b.cells(BandSelection::all_band);
+    double sum = 0;
+    for (std::size_t c : all) sum += b.phi[c];
+    r["band_cells"] = static_cast<double>(all.size());
+    if (!all.empty()) r["band_phi_all"] = sum / static_cast<double>(all.size());
+    if (!b.bulk.empty()) {
+      const std::vector<std::size_t> bulk = b.cells(BandSelection::geometric_bulk);
+      r["band_bulk_cells"] = static_cast<double>(bulk.size());
+      std::vector<double> bo;
+      sum = 0;
+      for (std::size_t c : bulk) {
+        sum += b.phi[c];
+        if (c < b.bo_local.size() && std::isfinite(b.bo_local[c])) bo.push_back(b.bo_local[c]);
+      }
+      if (!bulk.empty()) r["band_phi"] = sum / static_cast<double>(bulk.size());
+      if (!bo.empty()) {
+        std::sort(bo.begin(), bo.end());
+        r["band_bo_local"] = gsl_stats_median_from_sorted_data(bo.data(), 1, bo.size());
+      }
     }
-    r["band_cells"] = n_phi;
-    if (n_phi > 0) r["band_phi"] = sum_phi / n_phi;
-    if (n_bo > 0) r["band_bo_local"] = sum_bo / n_bo;
   }
   // The regime: band fit per height, heave, band or blocks (study/regime.hpp).
   RegimeAnalysis regime;

@@ -7,6 +7,7 @@
 #include <stdexcept>
 #include <string>
 
+#include "engine/cell.hpp"
 #include "engine/observers/sphere_box.hpp"
 
 namespace wetdem {
@@ -185,6 +186,85 @@ std::vector<std::uint8_t> bulk_cells(const std::vector<double>& phi, const Field
       bulk[c] = dense(c) && dense(c - ny) && dense(c + ny);
     }
   return bulk;
+}
+
+std::vector<std::uint8_t> geometric_bulk_cells(const FieldGrid& g, double floor_top, double d_mean,
+                                               const std::vector<double>& z_surf,
+                                               double above_floor_dp, double below_surface_dp) {
+  check_grid(g, "geometric_bulk_cells");
+  if (z_surf.size() != static_cast<std::size_t>(g.ny))
+    throw std::invalid_argument("geometric_bulk_cells: z_surf.size() != ny");
+  if (!finite_positive(d_mean) || !(above_floor_dp >= 0) || !(below_surface_dp >= 0) ||
+      !std::isfinite(above_floor_dp) || !std::isfinite(below_surface_dp))
+    throw std::invalid_argument(
+        "geometric_bulk_cells: need d_mean > 0 and finite, non-negative margins");
+  const auto ny = static_cast<std::size_t>(g.ny);
+  std::vector<std::uint8_t> bulk(cells(g), 0);
+  // Both bounds inclusive to rounding (1e-9 d_mean), so that a centre exactly on one counts.
+  const double eps = 1e-9 * d_mean;
+  const double z_lo = floor_top + above_floor_dp * d_mean - eps;  // NaN floor: no cell passes
+  for (int k = 0; k < g.nz; ++k) {
+    const double zc = g.z0 + (k + 0.5) * g.dz;
+    for (std::size_t j = 0; j < ny; ++j)
+      bulk[static_cast<std::size_t>(k) * ny + j] =
+          zc >= z_lo && zc <= z_surf[j] - below_surface_dp * d_mean + eps;  // NaN surface: false
+  }
+  return bulk;
+}
+
+std::vector<double> window_surface(const std::vector<double>& strip_y,
+                                   const std::vector<double>& profiles, const std::vector<double>& t,
+                                   double t0, double t1, const FieldGrid& g) {
+  check_grid(g, "window_surface");
+  const std::size_t ns = strip_y.size();
+  if (ns < 1 || profiles.size() != ns * t.size())
+    throw std::invalid_argument("window_surface: " + std::to_string(ns) + " strips and " +
+                                std::to_string(t.size()) + " samples but " +
+                                std::to_string(profiles.size()) + " profile values");
+  for (std::size_t i = 1; i < ns; ++i)
+    if (!(strip_y[i] > strip_y[i - 1]))
+      throw std::invalid_argument("window_surface: strip centres do not increase");
+  std::vector<double> out(static_cast<std::size_t>(g.ny), kNaN);
+  const double eps = 1e-9 * std::max({1.0, std::abs(t0), std::abs(t1)});
+  std::vector<std::size_t> samples;
+  for (std::size_t s = 0; s < t.size(); ++s)
+    if (t[s] >= t0 - eps && t[s] <= t1 + eps) samples.push_back(s);
+  if (samples.empty()) {
+    for (std::size_t s = t.size(); s-- > 0;)
+      if (t[s] <= t1 + eps) {
+        samples.push_back(s);
+        break;
+      }
+  }
+  if (samples.empty()) return out;
+  std::vector<double> strip(ns, kNaN);
+  for (std::size_t i = 0; i < ns; ++i) {
+    double sum = 0;
+    int n = 0;
+    for (std::size_t s : samples)
+      if (std::isfinite(profiles[s * ns + i])) sum += profiles[s * ns + i], ++n;
+    if (n > 0) strip[i] = sum / n;
+  }
+  for (std::size_t j = 0; j < out.size(); ++j) {
+    const double y = g.y0 + (static_cast<double>(j) + 0.5) * g.dy;
+    if (y <= strip_y.front()) {
+      out[j] = strip.front();
+    } else if (y >= strip_y.back()) {
+      out[j] = strip.back();
+    } else {
+      const std::size_t hi = static_cast<std::size_t>(
+          std::upper_bound(strip_y.begin(), strip_y.end(), y) - strip_y.begin());
+      const std::size_t lo = hi - 1;
+      const double u = (y - strip_y[lo]) / (strip_y[hi] - strip_y[lo]);
+      // On a strip centre: that strip alone; between two: NaN at either end gives NaN.
+      out[j] = u == 0 ? strip[lo] : (1 - u) * strip[lo] + u * strip[hi];
+    }
+  }
+  return out;
+}
+
+double scene_floor_top(const Scene& s) {
+  return s.domain_min.z + (s.cell ? glued_floor_top(*s.cell) : 0.0);
 }
 
 std::vector<std::uint8_t> shear_band(const std::vector<double>& eps, const FieldGrid& g,

@@ -84,11 +84,51 @@ class FieldAccumulator {
 // everywhere. Throws std::invalid_argument if vx.size() != ny * nz or the grid is invalid.
 std::vector<double> strain_rate(const std::vector<double>& vx, const FieldGrid& g);
 
-// Bulk cells: 1 where φ of the cell and of the cells directly above and below it are all at least
-// `fraction` of the median φ of the cells holding material (φ > 0). The free surface, the floor's
-// glued layer and the grid's top and bottom rows are not bulk: partly filled cells there have a
-// low φ that says nothing about dilatancy, so the Bo_c fit takes its (Bo_loc, φ) pairs from band
-// cells that are also bulk. Throws std::invalid_argument if phi.size() != ny * nz.
+// The band's bulk by geometry (issue 18), the cells the band scalars and the Bo_c fit use: 1 for
+// the cells whose centre z_c lies
+//     z_c >= floor_top + above_floor_dp d_mean     (clear of the glued floor layer), and
+//     z_c <= z_surf[j] - below_surface_dp d_mean   (clear of the free surface of its column j),
+// (both bounds inclusive, to rounding), 0 elsewhere and in a column whose z_surf is NaN (no
+// surface known there). Never chosen by φ:
+// a cell's φ is the outcome the fit explains, and a mask that drops dilated cells (bulk_cells
+// below) removes the very cells that carry the slope. Why these margins: the glued layer's cells
+// hold its grains' gaps (the glued grains are not deposited: φ ≈ 0.3 in the floor row), the
+// partly filled cells under the surface have a low φ and a pressure p -> 0, so Bo_loc ∝ 1/p
+// diverges there; one d_p clears the first, two d_p the second (a surface cell is partly filled
+// over about one d_p, and its neighbour's stress still feels it). The paper states neither
+// margin: it fits "shear-band cells" (its variant: every band cell, no mask). Lengths in m;
+// z_surf has one value per column (g.ny), e.g. from window_surface. Throws std::invalid_argument
+// for a bad grid, z_surf.size() != ny, d_mean not positive and finite or negative margins.
+inline constexpr double kBulkAboveFloorDp = 1.0, kBulkBelowSurfaceDp = 2.0;
+std::vector<std::uint8_t> geometric_bulk_cells(const FieldGrid& g, double floor_top, double d_mean,
+                                               const std::vector<double>& z_surf,
+                                               double above_floor_dp = kBulkAboveFloorDp,
+                                               double below_surface_dp = kBulkBelowSurfaceDp);
+
+// The surface over a field window at the grid's column centres, for geometric_bulk_cells: each
+// strip's z_surf (profiles: samples x strips, row-major, as /surface/z_surf) averaged over the
+// samples with t in [t0, t1] (to rounding; NaN samples left out), or, when no sample lies inside,
+// the last sample before t1; then linearly interpolated at each column centre y0 + (j + 1/2) dy
+// between the two strips around it (a strip's own value on its centre, the end strip's beyond
+// the first or last centre). A strip without a finite sample is NaN, and so is a column
+// interpolated from it. All
+// NaN without a sample at or before t1. The window average (not the profile at the window's
+// end) because the fields themselves are window averages. Throws std::invalid_argument for a bad
+// grid, fewer than 1 strip, strip_y not increasing or profiles.size() != samples x strips.
+std::vector<double> window_surface(const std::vector<double>& strip_y,
+                                   const std::vector<double>& profiles, const std::vector<double>& t,
+                                   double t0, double t1, const FieldGrid& g);
+
+// The top of the glued floor layer of a scene, m: domain_min.z + glued_floor_top (engine/cell.hpp)
+// for a [cell]; without one there is no glued floor, and it is the bottom of the domain.
+double scene_floor_top(const Scene& scene);
+
+// The old, φ-based bulk (kept as an option; the defaults use geometric_bulk_cells): 1 where φ of
+// the cell and of the cells directly above and below it are all at least `fraction` of the median
+// φ of the cells holding material (φ > 0); the grid's top and bottom rows are never bulk. It
+// selects cells on the outcome (a dilated band cell below 0.75 x the median is dropped with its
+// neighbours), which flattens the φ(Bo_loc) slope and biases Bo_c upward. Throws
+// std::invalid_argument if phi.size() != ny * nz.
 std::vector<std::uint8_t> bulk_cells(const std::vector<double>& phi, const FieldGrid& g,
                                      double fraction = 0.75);
 

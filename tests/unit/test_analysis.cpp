@@ -1,7 +1,9 @@
 // The analysis of a study: the Bo_c fit of paper eq. 9 (PHYSICS.md §5) on synthetic data with
 // known parameters and noise, the coverage of its 95 % intervals (a check of the standard errors,
 // not only of the point), degenerate input, block-averaged stationary values against white and
-// AR(1) noise of known variance, and the collapse check at equal global Bo.
+// AR(1) noise of known variance, and the grouping of runs by V and Bo (the collapse check itself,
+// the bootstrap intervals and the replica means: test_analysis_collapse.cpp,
+// test_analysis_bootstrap.cpp).
 #include <gsl/gsl_cdf.h>
 #include <gsl/gsl_randist.h>
 #include <gsl/gsl_rng.h>
@@ -376,156 +378,7 @@ TEST(AnalysisCollapseField, RmsIgnoresNanCells) {
   EXPECT_NE(m.find("2 and 3 cells"), std::string::npos) << m;
 }
 
-// ----- collapse_check -----
-
-// A run with A/A0 = a ± se and a φ field φ(j) = base + slope j on a 3 × 4 grid, one NaN cell.
-CollapseRun run(const std::string& id, double bond, double gamma, double rho_p, double v, double a,
-                double se, double phi_base, double phi_slope = -0.01) {
-  CollapseRun r;
-  r.id = id;
-  r.bond = bond;
-  r.gamma = gamma;
-  r.rho_p = rho_p;
-  r.v_shear = v;
-  r.a_over_a0.mean = a;
-  r.a_over_a0.se = se;
-  r.a_over_a0.samples = 100;
-  r.a_over_a0.blocks = 5;
-  for (int j = 0; j < 12; ++j) r.phi.push_back(phi_base + phi_slope * j);
-  r.phi[5] = nan;
-  return r;
-}
-
-TEST(AnalysisCollapse, IdenticalRunsAtSameBoPass) {
-  // Same Bo from (0.16 N/m, 2000 kg/m³) and (0.07, 875): Bo ∝ γ/ρp, identical results.
-  const std::vector<CollapseRun> runs{
-      run("a", 17.13, 0.16, 2000, 0.016, 0.95, 0.002, 0.58),
-      run("b", 17.13, 0.07, 875, 0.016, 0.95, 0.002, 0.58),
-      run("c", 34.26, 0.16, 1000, 0.016, 0.90, 0.002, 0.55),
-  };
-  const std::vector<CollapseVerdict> v = collapse_check(runs);
-  ASSERT_EQ(v.size(), 1u);  // Bo 34.26 has one run: no verdict
-  EXPECT_TRUE(v[0].pass) << v[0].explanation;
-  EXPECT_EQ(v[0].ids, (std::vector<std::string>{"a", "b"}));
-  EXPECT_EQ(v[0].max_a_diff, 0);
-  EXPECT_EQ(v[0].phi_rms_diff, 0);
-  EXPECT_EQ(v[0].neighbour_bond, 34.26);
-  EXPECT_NEAR(v[0].neighbour_a_diff, 0.05, 1e-12);  // 0.95 - 0.90, rounding only
-  EXPECT_NEAR(v[0].neighbour_phi_rms, 0.03, 1e-12);
-  EXPECT_NEAR(v[0].threshold_a, 0.025, 1e-12);  // fraction 0.5
-  EXPECT_NEAR(v[0].threshold_phi, 0.015, 1e-12);
-  const std::string& e = v[0].explanation;
-  EXPECT_NE(e.find("Bo 17.13"), std::string::npos) << e;
-  EXPECT_NE(e.find("(a, b)"), std::string::npos) << e;
-  EXPECT_NE(e.find("A/A0 diff 0 < 0.025 (0.5 × 0.05 to Bo 34.26)"), std::string::npos) << e;
-  EXPECT_NE(e.find("φ RMS diff 0 < 0.015 (0.5 × 0.03 to Bo 34.26)"), std::string::npos) << e;
-  EXPECT_EQ(e.substr(e.size() - 6), ": pass") << e;
-}
-
-TEST(AnalysisCollapse, SameBoDifferingLikeDifferentBoFails) {
-  // At each Bo the two material pairs differ by as much as the Bo step does: no collapse.
-  const std::vector<CollapseRun> runs{
-      run("a1", 10, 0.16, 2000, 0.016, 0.95, 0.001, 0.58),
-      run("a2", 10, 0.07, 875, 0.016, 0.90, 0.001, 0.55),
-      run("b1", 20, 0.16, 1000, 0.016, 0.85, 0.001, 0.52),
-      run("b2", 20, 0.07, 437.5, 0.016, 0.80, 0.001, 0.49),
-  };
-  const std::vector<CollapseVerdict> v = collapse_check(runs);
-  ASSERT_EQ(v.size(), 2u);
-  for (const CollapseVerdict& g : v) {
-    EXPECT_FALSE(g.pass) << g.explanation;
-    EXPECT_FALSE(g.a_pass) << g.explanation;
-    EXPECT_FALSE(g.phi_pass) << g.explanation;
-    EXPECT_NEAR(g.max_a_diff, 0.05, 1e-12);    // within the group
-    EXPECT_NEAR(g.threshold_a, 0.025, 1e-12);  // 0.5 × (0.90 - 0.85)
-    EXPECT_NEAR(g.max_a_sigma, 0.05 / std::hypot(0.001, 0.001), 1e-6);
-    EXPECT_EQ(g.explanation.substr(g.explanation.size() - 6), ": fail") << g.explanation;
-    EXPECT_NE(g.explanation.find("A/A0 diff 0.05 >= 0.025"), std::string::npos) << g.explanation;
-    EXPECT_NE(g.explanation.find("35.4 combined se > (or unknown) 3"), std::string::npos)
-        << g.explanation;
-  }
-  EXPECT_EQ(v[0].bond, 10);
-  EXPECT_EQ(v[0].neighbour_bond, 20);
-  EXPECT_EQ(v[1].bond, 20);
-  EXPECT_EQ(v[1].neighbour_bond, 10);
-}
-
-TEST(AnalysisCollapse, DifferenceWithinNoisePassesAOverA0) {
-  // The Bo step is small (0.004) and the runs differ by 0.003, but with se 0.002 each that is
-  // 1.06 combined se: indistinguishable, A/A0 passes on the statistical criterion.
-  const std::vector<CollapseRun> runs{
-      run("a", 10, 0.16, 2000, 0.016, 0.950, 0.002, 0.58),
-      run("b", 10, 0.07, 875, 0.016, 0.953, 0.002, 0.58),
-      run("c", 11, 0.16, 1800, 0.016, 0.946, 0.002, 0.50),
-  };
-  const std::vector<CollapseVerdict> v = collapse_check(runs);
-  ASSERT_EQ(v.size(), 1u);
-  EXPECT_GE(v[0].max_a_diff, v[0].threshold_a);  // 0.003 >= 0.5 × 0.004
-  EXPECT_NEAR(v[0].max_a_sigma, 0.003 / std::hypot(0.002, 0.002), 1e-9);
-  EXPECT_TRUE(v[0].a_pass) << v[0].explanation;
-  EXPECT_TRUE(v[0].pass) << v[0].explanation;
-}
-
-TEST(AnalysisCollapse, DifferentVNeverGrouped) {
-  // Same Bo, different shear velocity (the paper's 0.016 and 0.16): two single runs, no verdict.
-  const std::vector<CollapseRun> runs{
-      run("slow", 17.13, 0.16, 2000, 0.016, 0.95, 0.002, 0.58),
-      run("fast", 17.13, 0.07, 875, 0.16, 0.70, 0.002, 0.40),
-  };
-  EXPECT_TRUE(collapse_check(runs).empty());
-  // With a second slow run the group holds the slow runs only, and the fast run is not its
-  // neighbour (no other Bo at V = 0.016: absolute thresholds).
-  std::vector<CollapseRun> more = runs;
-  more.push_back(run("slow2", 17.13, 0.10, 1250, 0.016, 0.951, 0.002, 0.58));
-  const std::vector<CollapseVerdict> v = collapse_check(more);
-  ASSERT_EQ(v.size(), 1u);
-  EXPECT_EQ(v[0].ids, (std::vector<std::string>{"slow", "slow2"}));
-  EXPECT_EQ(v[0].v_shear, 0.016);
-  EXPECT_TRUE(std::isnan(v[0].neighbour_bond));
-  EXPECT_EQ(v[0].threshold_a, 0.005);   // abs_a default
-  EXPECT_EQ(v[0].threshold_phi, 0.01);  // abs_phi default
-  EXPECT_TRUE(v[0].pass) << v[0].explanation;
-  EXPECT_NE(v[0].explanation.find("absolute, no other Bo at this V"), std::string::npos)
-      << v[0].explanation;
-}
-
-TEST(AnalysisCollapse, SingleRunBoGivesNoVerdict) {
-  // The documented choice (analysis.hpp): a Bo with one run has nothing to compare, no verdict.
-  EXPECT_TRUE(collapse_check({run("a", 10, 0.16, 2000, 0.016, 0.9, 0.01, 0.5)}).empty());
-  EXPECT_TRUE(collapse_check({run("a", 10, 0.16, 2000, 0.016, 0.9, 0.01, 0.5),
-                              run("b", 20, 0.16, 1000, 0.016, 0.8, 0.01, 0.4)})
-                  .empty());
-  EXPECT_TRUE(collapse_check({}).empty());
-}
-
-TEST(AnalysisCollapse, BoGroupedToRelativeTolerance) {
-  // 17.13 and 17.2 are within 1 % (the default rel_tol), 17.13 and 18 are not.
-  const std::vector<CollapseRun> runs{
-      run("a", 17.13, 0.16, 2000, 0.016, 0.95, 0.002, 0.58),
-      run("b", 17.2, 0.07, 870, 0.016, 0.95, 0.002, 0.58),
-      run("c", 18, 0.07, 830, 0.016, 0.95, 0.002, 0.58),
-  };
-  const std::vector<CollapseVerdict> v = collapse_check(runs);
-  ASSERT_EQ(v.size(), 1u);
-  EXPECT_EQ(v[0].ids, (std::vector<std::string>{"a", "b"}));
-  EXPECT_NEAR(v[0].bond, (17.13 + 17.2) / 2, 1e-12);  // the group's mean Bo
-  EXPECT_EQ(v[0].neighbour_bond, 18);
-}
-
-TEST(AnalysisCollapse, BadInputThrows) {
-  std::vector<CollapseRun> runs{run("a", 10, 0.16, 2000, 0.016, 0.9, 0.01, 0.5),
-                                run("b", 10, 0.07, 875, 0.016, 0.9, 0.01, 0.5)};
-  runs[1].phi.pop_back();
-  const std::string m = invalid_argument_message([&] { collapse_check(runs); });
-  EXPECT_NE(m.find("not on the same grid"), std::string::npos) << m;
-  runs[1].bond = nan;
-  const std::string b = invalid_argument_message([&] { collapse_check(runs); });
-  EXPECT_NE(b.find("run b has Bo = nan"), std::string::npos) << b;
-  const std::string f = invalid_argument_message([&] { collapse_check({}, 0); });
-  EXPECT_NE(f.find("fraction = 0 must be positive"), std::string::npos) << f;
-}
-
-// ----- grouping: cluster_values, equal_bo_groups, collapse_inputs -----
+// ----- grouping: cluster_values, equal_bo_groups -----
 
 TEST(AnalysisGrouping, ClustersAreMeasuredFromTheLowestValue) {
   // 1.00, 1.04 and 1.08 at 5 %: 1.08 is 8 % above the lowest, so it starts a new cluster even
@@ -556,30 +409,6 @@ TEST(AnalysisGrouping, EqualBoGroupsNeedDifferentGammaAndRho) {
   EXPECT_EQ(g[0].members, (std::vector<std::size_t>{2, 3, 0}));
   // Replicas alone (one (γ, ρp)) test nothing.
   EXPECT_TRUE(equal_bo_groups({17.13, 17.13}, {0.16, 0.16}, {2000, 2000}, 0.05).empty());
-}
-
-TEST(AnalysisGrouping, CollapseInputsFromRecordedSeriesAndFields) {
-  // Series t = 0..7 s: the last quarter is t >= 5.25, samples 6 and 7.
-  const std::vector<double> t{0, 1, 2, 3, 4, 5, 6, 7}, a{1, 1, 1, 1, 1, 1, 1.02, 1.04};
-  const std::vector<double> phi4{0.5, 0.5, 0.5, 0.5}, phi6(6, 0.55), bad_t{0, 2, 1};
-  const std::vector<CollapseSource> sources{
-      {"a", 10, 0.16, 2000, 0.016, t, a, phi4},
-      {"b", 10, 0.07, 875, 0.016, t, a, phi6},    // on another grid: φ all NaN
-      {"c", 10, 0.07, 875, 0.016, {}, {}, phi4},  // no series: not an input, but its grid counts
-      {"d", 10, 0.07, 875, 0.016, bad_t, std::span<const double>(a).first(3), {}},
-  };
-  const CollapseInputs in = collapse_inputs(sources);
-  ASSERT_EQ(in.runs.size(), 2u);
-  EXPECT_EQ(in.runs[0].id, "a");
-  EXPECT_NEAR(in.runs[0].a_over_a0.mean, 1.03, 1e-15);
-  EXPECT_EQ(in.runs[0].a_over_a0.samples, 2u);
-  EXPECT_EQ(in.runs[0].phi, phi4);
-  EXPECT_EQ(in.runs[1].id, "b");
-  ASSERT_EQ(in.runs[1].phi.size(), 4u);
-  EXPECT_TRUE(std::isnan(in.runs[1].phi[0]));
-  ASSERT_EQ(in.left_out.size(), 1u);
-  EXPECT_NE(in.left_out[0].find("run d: stationary_value: t decreases"), std::string::npos)
-      << in.left_out[0];
 }
 
 }  // namespace

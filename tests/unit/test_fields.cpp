@@ -340,3 +340,69 @@ TEST(BulkCells, SurfaceFloorAndEdgesAreNotBulk) {
   }
   EXPECT_THROW(wetdem::bulk_cells(std::vector<double>(5, 0.6), g), std::invalid_argument);
 }
+
+// geometric_bulk_cells on a synthetic grid with a known floor and surface: 4 columns x 10 rows of
+// 1 mm from z = 0, the glued floor's top at 1.24 mm, d_mean 1 mm. A cell is bulk when its centre
+// (k + 0.5) mm is >= 2.24 mm (rows k >= 2) and <= z_surf - 2 mm. Surfaces 8.0, 7.4, NaN, 5.5 mm:
+// column 0 up to 6.0 mm (k <= 5), column 1 up to 5.4 (k <= 4), column 2 none (no surface known),
+// column 3 up to 3.5 mm (k <= 3: the bound is inclusive, 3.5 <= 3.5).
+TEST(GeometricBulk, KnownFloorAndSurface) {
+  wetdem::FieldGrid g;
+  g.ny = 4, g.nz = 10, g.dy = g.dz = 1e-3, g.lx = 1e-2;
+  const std::vector<double> z_surf{8.0e-3, 7.4e-3, std::nan(""), 5.5e-3};
+  const auto bulk = wetdem::geometric_bulk_cells(g, 1.24e-3, 1e-3, z_surf);
+  const int top[4] = {5, 4, -1, 3};
+  int n = 0;
+  for (int k = 0; k < g.nz; ++k)
+    for (int j = 0; j < g.ny; ++j) {
+      EXPECT_EQ(bulk[k * 4 + j], k >= 2 && k <= top[j]) << "k " << k << " j " << j;
+      n += bulk[k * 4 + j];
+    }
+  EXPECT_EQ(n, 4 + 3 + 0 + 2);
+  // Other margins: 0 d_p above the floor admits row 1 (1.5 >= 1.24), 3 d_p under the surface
+  // drops the top bulk row of each column.
+  const auto wide = wetdem::geometric_bulk_cells(g, 1.24e-3, 1e-3, z_surf, 0.0, 3.0);
+  EXPECT_EQ(wide[1 * 4 + 0], 1);
+  EXPECT_EQ(wide[5 * 4 + 0], 0);
+  EXPECT_EQ(wide[4 * 4 + 0], 1);
+  // A flat floor (top at 0) and a grid offset in z: the centres move with z0.
+  g.z0 = 0.25e-3;
+  const auto shifted = wetdem::geometric_bulk_cells(g, 0.0, 1e-3, z_surf);
+  EXPECT_EQ(shifted[0 * 4 + 0], 0);  // 0.75 mm < 1 mm
+  EXPECT_EQ(shifted[1 * 4 + 0], 1);  // 1.75 mm
+  EXPECT_EQ(shifted[5 * 4 + 0], 1);  // 5.75 <= 6.0
+  EXPECT_EQ(shifted[6 * 4 + 0], 0);
+  EXPECT_THROW(wetdem::geometric_bulk_cells(g, 0.0, 1e-3, {1, 2}), std::invalid_argument);
+  EXPECT_THROW(wetdem::geometric_bulk_cells(g, 0.0, 0.0, z_surf), std::invalid_argument);
+  EXPECT_THROW(wetdem::geometric_bulk_cells(g, 0.0, 1e-3, z_surf, -1.0), std::invalid_argument);
+}
+
+// window_surface: 3 strips at y = 1, 3, 5 mm; samples at t = 0, 1, 2, 3 s. Over [1, 2] the strips
+// average 4, 6 and 10 mm (strip 2 has a NaN sample, left out); the 6 columns of 1 mm centred at
+// 0.5 .. 5.5 mm interpolate linearly between strip centres and take the end strips' values
+// beyond them.
+TEST(WindowSurface, AverageOverTheWindowAndInterpolateAtColumns) {
+  wetdem::FieldGrid g;
+  g.ny = 6, g.nz = 2, g.dy = g.dz = 1e-3, g.lx = 1e-2;
+  const std::vector<double> y{1e-3, 3e-3, 5e-3}, t{0, 1, 2, 3};
+  const std::vector<double> prof{0, 0, 0,                       // t = 0: outside
+                                 3e-3, 5e-3, 10e-3,             // t = 1
+                                 5e-3, 7e-3, std::nan(""),      // t = 2
+                                 99e-3, 99e-3, 99e-3};          // t = 3: outside
+  const auto z = wetdem::window_surface(y, prof, t, 1, 2, g);
+  const std::vector<double> expect{4e-3, 4.5e-3, 5.5e-3, 7e-3, 9e-3, 10e-3};
+  ASSERT_EQ(z.size(), 6u);
+  for (std::size_t j = 0; j < 6; ++j) EXPECT_NEAR(z[j], expect[j], 1e-15) << j;
+  // A window between samples: the last sample before its end (t = 2 for [2.2, 2.8]), whose NaN
+  // strip makes the columns beyond the middle strip NaN.
+  const auto between = wetdem::window_surface(y, prof, t, 2.2, 2.8, g);
+  EXPECT_NEAR(between[0], 5e-3, 1e-15);
+  EXPECT_NEAR(between[2], 6.5e-3, 1e-15);
+  EXPECT_TRUE(std::isnan(between[3]));
+  EXPECT_TRUE(std::isnan(between[5]));
+  // Before the first sample: nothing known.
+  const auto early = wetdem::window_surface(y, prof, t, -2, -1, g);
+  for (double v : early) EXPECT_TRUE(std::isnan(v));
+  EXPECT_THROW(wetdem::window_surface(y, {1, 2}, t, 0, 1, g), std::invalid_argument);
+  EXPECT_THROW(wetdem::window_surface({2e-3, 1e-3, 3e-3}, prof, t, 0, 1, g), std::invalid_argument);
+}

@@ -15,6 +15,7 @@
 #include "db/catalogue.hpp"
 #include "db/run_file.hpp"
 #include "reports/report.hpp"
+#include "run/run_record.hpp"
 #include "study/results.hpp"
 
 namespace fs = std::filesystem;
@@ -35,6 +36,7 @@ struct FakeRun {
   double slope;               // A/A0 = 1 + slope t
   std::vector<double> pairs;  // (bo_local, phi) of the band cells
   bool settled = true;        // deposition at rest before max_duration
+  std::string canonical = {};  // its canonical scene ("": its id); replicas share one up to the seed lines
 };
 
 // A study directory with these runs, all done, each with a series and a 3 x 2 field window.
@@ -54,7 +56,7 @@ class StudyDir {
       CatalogueRun r;
       r.id = f.id;
       r.scene_text = "[cell]\ndiameter_min = 0.83e-3\ndiameter_max = 1.24e-3\n";
-      r.canonical = f.id;
+      r.canonical = f.canonical.empty() ? f.id : f.canonical;
       r.bond = f.bond, r.gamma = f.gamma, r.rho_p = f.rho_p, r.v_shear = f.v_shear;
       cat.add_run("fake", point++, r);
       const std::int64_t a = cat.begin_attempt(f.id, "testhost", 1, 1, -1, "0.1.0", "abc");
@@ -75,8 +77,14 @@ class StudyDir {
       rf.write_table("/fields/0/bo_local", {f.bond, f.bond, f.bond, f.bond, f.bond, f.bond}, 3, {});
       rf.write_table("/fields/0/y", {0.5e-3, 1.5e-3, 2.5e-3}, 1, {"y"});
       rf.write_table("/fields/0/z", {0.5e-3, 1.5e-3}, 1, {"z"});
+      // The band's bulk as wetdem run writes it (run/observers.cpp): the mask, the window's
+      // surface per column, and band_pairs holding the bulk band cells' (Bo_loc, φ).
+      rf.write_table("/fields/0/bulk", {0, 1, 0, 0, 0, 0}, 3, {});
+      rf.write_table("/fields/0/z_surf", {4e-3, 4e-3, 4e-3}, 1, {"z_surf"});
       rf.write_table("/fields/0/band_pairs", f.pairs, 2, {"bo_local", "phi"});
-      rf.set_attribute("/fields/0", "band_pairs_cells", "band and bulk");  // as wetdem run writes
+      rf.set_attribute("/fields/0", "band_pairs_cells", kBandPairsGeometric);
+      rf.set_attribute("/fields/0", "bulk_floor_top", 1.24e-3);
+      rf.set_attribute("/fields/0", "bulk_d_mean", 1.035e-3);
       rf.set_attribute("/fields/0", "t0", 0.5);
       rf.set_attribute("/fields/0", "t1", 1.0);
       rf.set_attribute("/deposition", "settled", static_cast<std::int64_t>(f.settled));
@@ -136,6 +144,38 @@ TEST(Report, EqualBondRunsAreComparedAndGetAVerdict) {
   EXPECT_NE(h.find("testhost"), std::string::npos);
 }
 
+TEST(Report, PointMeansOverReplicasAndThreeAnswerVerdicts) {
+  // Three replicas of the dry point (the same canonical scene up to its seed lines) and single
+  // runs of the two wet materials at Bo 8.564.
+  std::vector<FakeRun> runs;
+  for (int k = 0; k < 3; ++k) {
+    FakeRun f{fmt::format("dry{:013d}", k), 0, 0, 2000, 0.016, 0.001 * k, {0, 0.60, 0, 0.61, 0, 0.59}};
+    f.canonical = fmt::format("x = 1\nsimulation.seed = {0}\ncell.seed = {0}\n", k);
+    runs.push_back(f);
+  }
+  runs.push_back({"wet2000000000000", 8.564, 0.08, 2000, 0.016, 0.02, {8, 0.55, 9, 0.54, 10, 0.53}});
+  runs.push_back({"wet0850000000000", 8.564, 0.034, 850, 0.016, 0.021, {8, 0.56, 9, 0.54, 11, 0.52}});
+  const StudyDir d(runs);
+  d.report();
+  const std::string h = d.html();
+  const std::size_t points = h.find("<h2 id=\"points\">");
+  ASSERT_NE(points, std::string::npos);
+  const std::string table = h.substr(points, h.find("</table>", points) - points);
+  EXPECT_NE(table.find("<td>3 of 3</td>"), std::string::npos) << "the dry point has 3 replicas";
+  EXPECT_NE(table.find("(n 3)"), std::string::npos) << "with a t interval over them";
+  EXPECT_NE(table.find("(1 run: no interval)"), std::string::npos) << "a single run says so";
+  // The verdict: inconclusive (6 series samples in the last quarter cannot show a plateau), with
+  // its reason.
+  EXPECT_NE(h.find("<td class=\"missing\">inconclusive</td>"), std::string::npos);
+  EXPECT_NE(h.find("not stationary: run wet"), std::string::npos);
+  // The Bo_c table names the runs and points behind each fit, and says why there is no interval:
+  // with 3 of the 5 runs dry (Bo_loc = 0 only), (3/5)^5 = 7.8 % of the resamples hold no spread in
+  // Bo_loc, more than the 2.5 % a 95 % percentile interval can lose.
+  EXPECT_NE(h.find("<td>5 (3 points)</td>"), std::string::npos);
+  EXPECT_NE(h.find("(no interval: "), std::string::npos);
+  EXPECT_NE(h.find("resamples had no slope to fit"), std::string::npos);
+}
+
 TEST(Report, AnUnsettledDepositionIsMarkedInTheRunTable) {
   // A run whose deposition stopped at max_duration (deposition_settled = 0) carries a visible
   // mark in its row of the run table; a settled one does not.
@@ -161,7 +201,9 @@ TEST(Report, ImpossibleFitsSayWhyAndPrintNoNumber) {
   const std::string h = d.html();
   std::size_t n = 0;
   for (auto at = h.find("no fit: "); at != std::string::npos; at = h.find("no fit: ", at + 1)) ++n;
-  EXPECT_EQ(n, 2u) << "φ0 free and φ0 fixed, each with the analysis's message";
+  // φ0 free and φ0 fixed, each with the analysis's message, for the bulk band cells and for the
+  // paper's selection (every band cell).
+  EXPECT_EQ(n, 4u);
   EXPECT_NE(h.find("<td>159.11</td>"), std::string::npos) << "the paper's value is still shown";
   EXPECT_EQ(h.find(">nan<"), std::string::npos);
 }

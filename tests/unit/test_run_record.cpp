@@ -45,6 +45,9 @@ RunRecord::FieldWindow window(double t0, double t1, std::size_t samples, double 
   w.bo_local = {0.1, 0.05, std::nan(""), 0.2};
   for (int c = 0; c < 6; ++c) w.sigma[c] = {1.0 * c, 2, 3, 4};
   w.band_pairs = {0.1, phi};
+  w.bulk = {0, 1, 1, 0};
+  w.z_surf = {2.5, 2.5};
+  w.floor_top = 0.25, w.d_mean = 1.0, w.above_floor_dp = 1, w.below_surface_dp = 2;
   w.y = {0.5, 1.5};
   w.z = {0.5, 1.5};
   w.t0 = t0, w.t1 = t1, w.samples = samples;
@@ -77,11 +80,12 @@ TEST_F(RunRecordTest, WhatIsWrittenReadsBackUnderTheDocumentedNames) {
                         "/fields/1/phi", "/fields/1/vx", "/fields/1/vy", "/fields/1/vz", "/fields/1/strain_rate",
                         "/fields/1/band", "/fields/1/samples", "/fields/1/pressure", "/fields/1/bo_local",
                         "/fields/1/sigma_xx", "/fields/1/sigma_xy", "/fields/1/sigma_xz", "/fields/1/sigma_yy",
-                        "/fields/1/sigma_yz", "/fields/1/sigma_zz", "/fields/1/band_pairs", "/fields/1/y",
+                        "/fields/1/sigma_yz", "/fields/1/sigma_zz", "/fields/1/bulk", "/fields/1/z_surf",
+                        "/fields/1/band_pairs", "/fields/1/y",
                         "/fields/1/z", "/snapshots/0/position", "/snapshots/0/velocity", "/snapshots/0/radius",
                         "/snapshots/0/id", "/snapshots/0/fixed", "/trace/42"})
     EXPECT_TRUE(r.has(d)) << d;
-  EXPECT_EQ(r.datasets().size(), 29u + 18u);  // and nothing else: window 0 has the same 18 tables
+  EXPECT_EQ(r.datasets().size(), 31u + 20u);  // and nothing else: window 0 has the same 20 tables
 
   EXPECT_EQ(r.scene_text(), "[simulation]\ndt = 1e-6\n");
   const auto prov = r.provenance();
@@ -113,7 +117,11 @@ TEST_F(RunRecordTest, WhatIsWrittenReadsBackUnderTheDocumentedNames) {
   EXPECT_TRUE(std::isnan(r.field(1, "pressure")[2]));
   EXPECT_EQ(r.field_attribute(1, "t0"), 5e-4);
   EXPECT_EQ(r.field_attribute(1, "samples"), 4);
-  EXPECT_EQ(r.field_string_attributes(1).at("band_pairs_cells"), "band and bulk");
+  EXPECT_EQ(r.field_string_attributes(1).at("band_pairs_cells"), wetdem::kBandPairsGeometric);
+  EXPECT_EQ(r.field(1, "bulk"), (std::vector<double>{0, 1, 1, 0}));
+  EXPECT_EQ(r.field(1, "z_surf"), (std::vector<double>{2.5, 2.5}));
+  EXPECT_EQ(r.field_attribute(1, "bulk_floor_top"), 0.25);
+  EXPECT_EQ(r.field_attribute(1, "bulk_d_mean"), 1.0);
   EXPECT_EQ(RunRecord::field_window_path(1), "/fields/1");
 
   EXPECT_EQ(r.snapshots(), (std::vector<int>{0}));
