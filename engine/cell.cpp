@@ -125,8 +125,7 @@ CellLayout build_cell(const CellSpec& s) {
           const double x = (b + 0.5) * sx + (sx - 2 * r) * (u01(rng) - 0.5);
           glue({x, side < 0 ? r : c.ly - r, z}, r, side);
         }
-    floor_top = glued_floor_top(s);
-    side_depth = dmax;
+    floor_top = side_depth = glued_layer_depth(s);
   }
 
   // Flat walls: behind the glued layers (rough) or as the only walls (flat).

@@ -32,12 +32,12 @@ struct CellLayout {
 // until the inserted volume reaches packing_efficiency Lx Ly H.
 CellLayout build_cell(const CellSpec& spec);
 
-// The top of the glued floor layer above the cell's floor (z = 0), m: rough walls lay one layer of
-// glued grains of diameter at most diameter_max on the floor, each in a slot of that height, so
-// diameter_max is the layer's top (no glued grain reaches above it); flat walls have none (0). The
-// bed is inserted above it, and the band's bulk (engine/observers/fields.hpp) starts a diameter
-// above it.
-inline double glued_floor_top(const CellSpec& spec) { return spec.rough_walls ? spec.diameter_max : 0.0; }
+// The depth of each glued layer, m: rough walls lay one layer of glued grains of diameter at most
+// diameter_max on the floor and on each side wall, each grain in a slot of that depth, so the
+// layer's inner face lies diameter_max from its wall (no glued grain reaches beyond it); flat walls
+// have none (0). The bed is inserted inside these faces, and the band's bulk
+// (engine/observers/fields.hpp) keeps clear of them.
+inline double glued_layer_depth(const CellSpec& spec) { return spec.rough_walls ? spec.diameter_max : 0.0; }
 
 class System;
 class StateArchive;

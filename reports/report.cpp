@@ -447,7 +447,7 @@ std::string phi_map(const RunData& r) {
   if (r.band.size() == r.phi.size()) m.mask = r.band;
   if (r.bulk.size() == r.phi.size()) {
     m.mask2 = r.bulk;
-    m.mask2_label = fmt::format("dashed: the bulk (≥ {:g} d_p above the glued floor, ≥ {:g} d_p under the surface)",
+    m.mask2_label = fmt::format("dashed: the bulk (≥ {:g} d_p from the glued layers, ≥ {:g} d_p under the surface)",
                                 kBulkAboveFloorDp, kBulkBelowSurfaceDp);
   }
   m.lo = kPhiLo;
@@ -580,13 +580,14 @@ std::string phi_section(Report& rep, const StudyRuns& s) {
       "Outlined in red: the shear band, the cells whose strain rate is at least 0.8 of the largest "
       "at "
       "their height (paper eq. 8). Dashed black: the band's bulk, the cells whose centre lies at "
-      "least {:g} d_p above the top of the glued floor layer and at least {:g} d_p below the "
-      "surface z_surf(y) averaged over the field window (engine/observers/fields.hpp "
-      "geometric_bulk_cells), chosen by geometry, never by their φ; the band scalars and the Bo_c "
-      "fit use the band cells inside it. Axes in mean bead diameters d_p. For each V, the "
+      "least {:g} d_p above the top of the glued floor layer, at least {:g} d_p below the "
+      "surface z_surf(y) averaged over the field window and at least {:g} d_p from the side "
+      "walls' glued layers (engine/observers/fields.hpp geometric_bulk_cells), chosen by "
+      "geometry, never by their φ; the band scalars and the Bo_c fit use the band cells inside "
+      "it. Axes in mean bead diameters d_p. For each V, the "
       "smallest, a middle "
       "(nearest to the mean of the extremes) and the largest γ of the study.</p>\n",
-      kPhiLo, kPhiHi, kPhiEmpty, kBulkAboveFloorDp, kBulkBelowSurfaceDp);
+      kPhiLo, kPhiHi, kPhiEmpty, kBulkAboveFloorDp, kBulkBelowSurfaceDp, kBulkFromWallDp);
   for (const auto& [v, runs] : s.speeds) {
     const double rho_mode = most_common_rho(runs);
     std::vector<double> gammas;
@@ -772,7 +773,8 @@ std::string fit_row(double v, const std::string& kind, const std::vector<FitRun>
         "<td>{}</td><td>{:.2f}</td><td>{}</td></tr>\n",
         v, kind, b.runs, b.points, f.n,
         fixed ? fmt::format("{:.4f} (fixed)", f.phi0)
-              : fmt::format("{:.4f} {}", f.phi0, interval_text(b, b.phi0_lo, b.phi0_hi)),
+              : fmt::format("{:.4f} {}", f.phi0, b.has_interval ? interval_text(b, b.phi0_lo, b.phi0_hi)
+                                                                : std::string("<span class=\"missing\">(no interval)</span>")),
         num(f.bo_c), interval_text(b, b.bo_c_lo, b.bo_c_hi), paper_cell, kPaperPhi0,
         num(f.residual_rms, 3));
   } catch (const std::invalid_argument& e) {
@@ -873,20 +875,24 @@ std::string fit_section(Report& rep, const StudyRuns& s) {
   body += fmt::format(
       "<p>Each point is one cell of a run's last field window that is in the shear band and in "
       "its bulk (dashed on the φ maps: at least {:g} d_p above the glued floor, at least {:g} d_p "
-      "below the surface), with its local Bond number Bo_loc = F_max / (p ⟨d⟩²) and its φ. The "
+      "below the surface, at least {:g} d_p from the side walls' glued layers), with its local Bond number Bo_loc = F_max / (p ⟨d⟩²) and its φ. The "
       "cells are chosen by geometry only: the φ &lt; 0.75 × median drop of earlier versions, which "
       "removed the most dilated cells and so flattened the slope, is gone. Fitted to all points at "
       "one V: φ = φ0 (1 − Bo_loc / Bo_c) with φ0 free (solid black, least squares φ = a + b "
       "Bo_loc) and with φ0 fixed at {:.2f} (dashed black, through φ0 at Bo_loc = 0); grey: the "
       "paper's line (φ0 = {:.2f}, Bo_c = 80.58 at V = 0.016 m/s, 159.11 at 0.16 m/s).</p>\n"
-      "<p>Intervals: {:g} % percentile intervals of a bootstrap over runs ({} resamples of whole "
-      "runs, seed {}; study/analysis.hpp fit_bond_bootstrap): the cells of one run share its "
-      "realisation, so the runs, not the cells, are the independent samples, and the table says "
-      "how many runs (and points) each fit rests on. With fewer than {} runs there is no interval. "
-      "An upper end ∞: in more than {:g} % of the resamples φ did not fall with Bo_loc, so the data "
-      "do not bound Bo_c from above.</p>\n",
-      kBulkAboveFloorDp, kBulkBelowSurfaceDp, kPaperPhi0, kPaperPhi0, 100 * bo.level, bo.resamples,
-      bo.seed, bo.min_units, 50 * (1 - bo.level));
+      "<p>Intervals: {:g} % expanded percentile intervals of a bootstrap over runs ({} resamples "
+      "of whole runs, seed {}; study/analysis.hpp fit_bond_bootstrap): the cells of one run share "
+      "its realisation, so the runs, not the cells, are the independent samples, and the table "
+      "says how many runs (and points) each fit rests on. The percentiles are taken further out "
+      "than 2.5 % and 97.5 % for few runs (Hesterberg 2015), where the plain percentile interval "
+      "is too narrow. With fewer than {} runs there is no interval. An upper end ∞: φ did not fall "
+      "with Bo_loc in more of the resamples than the interval's upper tail, so the data do not "
+      "bound Bo_c from above. The least-squares intervals of the pooled cells (which treat "
+      "neighbouring cells and the cells of one run as independent) are not shown: they are far too "
+      "narrow.</p>\n",
+      kBulkAboveFloorDp, kBulkBelowSurfaceDp, kBulkFromWallDp, kPaperPhi0, kPaperPhi0,
+      100 * bo.level, bo.resamples, bo.seed, bo.min_units);
   std::string fit_rows, paper_rows;
   for (const auto& [v, runs] : s.speeds) body += fit_figure(rep, v, runs, fit_rows, paper_rows);
   const std::string header =

@@ -195,9 +195,9 @@ void FieldsObserver::write(RunRecord& record, const System&) const {
     int s = 0;
     for (int a = 0; a < 3; ++a)
       for (int b = a; b < 3; ++b) out.sigma[s++] = mark(w.stress.sigma(a, b));
-    // The band's bulk by geometry: a diameter above the glued floor, two below the surface of
-    // the window (the series' profiles averaged over it), never chosen by φ; the (Bo_loc, φ)
-    // pairs of the fit are its band cells.
+    // The band's bulk by geometry: a diameter clear of the glued floor and side layers, two below
+    // the surface of the window (the series' profiles averaged over it), never chosen by φ; the
+    // (Bo_loc, φ) pairs of the fit are its band cells.
     out.z_surf.assign(static_cast<std::size_t>(g.ny), std::nan(""));
     if (series_ && series_->samples() > 0) {
       const std::size_t cols = CellSeries::columns().size();
@@ -205,11 +205,15 @@ void FieldsObserver::write(RunRecord& record, const System&) const {
       for (std::size_t i = 0; i + cols <= series_->rows().size(); i += cols) t.push_back(series_->rows()[i]);
       out.z_surf = window_surface(series_->strip_centres(), series_->profiles(), t, w.t0, w.t1, g);
     }
-    out.floor_top = scene_floor_top(scene_);
-    out.d_mean = d_mean_;
-    out.above_floor_dp = kBulkAboveFloorDp;
-    out.below_surface_dp = kBulkBelowSurfaceDp;
-    const std::vector<std::uint8_t> bulk = geometric_bulk_cells(g, out.floor_top, d_mean_, out.z_surf);
+    const BulkGeometry geo = scene_bulk_geometry(scene_, d_mean_);
+    out.d_mean = geo.d_mean;
+    out.floor_top = geo.floor_top;
+    out.wall_lo = geo.wall_lo;
+    out.wall_hi = geo.wall_hi;
+    out.above_floor_dp = geo.above_floor_dp;
+    out.below_surface_dp = geo.below_surface_dp;
+    out.from_wall_dp = geo.from_wall_dp;
+    const std::vector<std::uint8_t> bulk = geometric_bulk_cells(g, geo, out.z_surf);
     out.bulk.assign(bulk.begin(), bulk.end());
     for (std::size_t c = 0; c < band.size(); ++c)
       if (band[c] && bulk[c] && std::isfinite(out.bo_local[c]) && std::isfinite(out.phi[c]))

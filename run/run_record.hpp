@@ -27,8 +27,9 @@
 //                      samples, pressure, bo_local, sigma_xx .. sigma_zz, bulk (ny columns, row
 //                      k*ny+j), z_surf (one per column), band_pairs (bo_local, phi of the band
 //                      cells that are bulk, with a finite Bo_loc), y, z; attributes t0, t1,
-//                      samples, band_pairs_cells, bulk_floor_top, bulk_d_mean,
-//                      bulk_above_floor_dp, bulk_below_surface_dp. bulk is the band's bulk by
+//                      samples, band_pairs_cells, bulk_d_mean, bulk_floor_top, bulk_wall_lo,
+//                      bulk_wall_hi, bulk_above_floor_dp, bulk_below_surface_dp,
+//                      bulk_from_wall_dp. bulk is the band's bulk by
 //                      geometry (engine/observers/fields.hpp geometric_bulk_cells) on z_surf, the
 //                      surface averaged over the window (window_surface). band_pairs_cells says
 //                      which cells band_pairs holds: kBandPairsGeometric, or, in run files
@@ -103,8 +104,9 @@ class RunRecord {
     std::vector<double> band_pairs;  // (bo_local, phi) rows
     std::vector<double> bulk;        // geometric bulk mask, per cell (0 / 1)
     std::vector<double> z_surf;      // surface over the window, per column (NaN: unknown), m
-    double floor_top = 0, d_mean = 0;                 // m, of the bulk mask
-    double above_floor_dp = 0, below_surface_dp = 0;  // its margins
+    // The bulk mask's geometry (engine/observers/fields.hpp BulkGeometry): m, and its margins.
+    double d_mean = 0, floor_top = 0, wall_lo = 0, wall_hi = 0;
+    double above_floor_dp = 0, below_surface_dp = 0, from_wall_dp = 0;
     std::vector<double> y, z;        // cell centres
     double t0 = 0, t1 = 0;
     std::size_t samples = 0;

@@ -68,8 +68,14 @@ BandBulk read_band_bulk(const std::string& file, int k) {
     const std::vector<double> mask = rec.field(k, "bulk");
     b.bulk.assign(mask.begin(), mask.end());
     b.z_surf = rec.field(k, "z_surf");
-    b.floor_top = rec.field_attribute(k, "bulk_floor_top");
-    b.d_mean = rec.field_attribute(k, "bulk_d_mean");
+    BulkGeometry& geo = b.geometry;
+    geo.d_mean = rec.field_attribute(k, "bulk_d_mean");
+    geo.floor_top = rec.field_attribute(k, "bulk_floor_top");
+    geo.wall_lo = rec.field_attribute(k, "bulk_wall_lo");
+    geo.wall_hi = rec.field_attribute(k, "bulk_wall_hi");
+    geo.above_floor_dp = rec.field_attribute(k, "bulk_above_floor_dp");
+    geo.below_surface_dp = rec.field_attribute(k, "bulk_below_surface_dp");
+    geo.from_wall_dp = rec.field_attribute(k, "bulk_from_wall_dp");
     b.stored = true;
     if (b.bulk.size() != b.phi.size()) {
       b.bulk.clear();
@@ -96,22 +102,27 @@ BandBulk read_band_bulk(const std::string& file, int k) {
     b.why = "no surface profile (no [output.series])";
     return b;
   }
-  b.d_mean = 0.5 * (d_min + d_max);
-  // /cell glued_particles: rough walls glue grains, also on the floor (engine/cell.hpp
-  // glued_floor_top); a cell on z >= 0 (engine/scene_reader.cpp). Without the record: rough, the
-  // default, whose margin is the larger.
-  CellSpec spec;
-  spec.diameter_max = d_max;
-  spec.rough_walls = rec.scalars().glued_particles.value_or(1) > 0;
-  b.floor_top = glued_floor_top(spec);
   FieldGrid g;
   g.ny = static_cast<int>(b.y.size());
   g.nz = static_cast<int>(b.z.size());
-  g.dy = b.y.size() > 1 ? b.y[1] - b.y[0] : b.d_mean;
-  g.dz = b.z.size() > 1 ? b.z[1] - b.z[0] : b.d_mean;
+  g.dy = b.y.size() > 1 ? b.y[1] - b.y[0] : 0.5 * (d_min + d_max);
+  g.dz = b.z.size() > 1 ? b.z[1] - b.z[0] : 0.5 * (d_min + d_max);
   g.y0 = b.y.front() - 0.5 * g.dy;
   g.z0 = b.z.front() - 0.5 * g.dz;
   g.lx = 1.0;  // not used by the mask
+  // /cell glued_particles: rough walls glue grains on the floor and the side walls
+  // (engine/cell.hpp glued_layer_depth); the cell's domain is [0, Ly] x [0, Lz] in (y, z), which
+  // the field grid fills (engine/scene_reader.cpp, fields.hpp scene_field_grid). Without the
+  // record: rough, the default, whose margins are the larger.
+  CellSpec spec;
+  spec.diameter_max = d_max;
+  spec.rough_walls = rec.scalars().glued_particles.value_or(1) > 0;
+  const double depth = glued_layer_depth(spec);
+  BulkGeometry& geo = b.geometry;
+  geo.d_mean = 0.5 * (d_min + d_max);
+  geo.floor_top = g.z0 + depth;
+  geo.wall_lo = g.y0 + depth;
+  geo.wall_hi = g.y0 + g.ny * g.dy - depth;
   const RunRecord::Table series = *rec.series();
   std::vector<double> t;
   for (std::size_t i = 0; series.cols > 0 && i + series.cols <= series.rows.size(); i += series.cols)
@@ -119,7 +130,7 @@ BandBulk read_band_bulk(const std::string& file, int k) {
   try {
     b.z_surf = window_surface(surface->strip_y, surface->z_surf, t, rec.field_attribute(k, "t0"),
                               rec.field_attribute(k, "t1"), g);
-    b.bulk = geometric_bulk_cells(g, b.floor_top, b.d_mean, b.z_surf);
+    b.bulk = geometric_bulk_cells(g, geo, b.z_surf);
   } catch (const std::invalid_argument& e) {
     b.bulk.clear();
     b.why = fmt::format("{}: {}", p, e.what());

@@ -35,6 +35,8 @@
 #include <string>
 #include <vector>
 
+#include "engine/observers/fields.hpp"
+
 namespace wetdem {
 
 std::map<std::string, double> read_run_results(const std::string& run_file);
@@ -43,9 +45,10 @@ std::map<std::string, double> read_run_results(const std::string& run_file);
 // geometric_bulk_cells), as the results, the report and the Bo_c fit use them. A window written
 // with the mask (band_pairs_cells = kBandPairsGeometric, run/run_record.hpp) has it read back; an
 // older run file has it recomputed from what it stored: the window's y, z and t0, t1, the surface
-// profile (/surface, /series times) averaged over the window (window_surface), the floor's glued
-// layer (/cell glued_particles > 0: a rough floor, whose top is diameter_max of the scene's
-// [cell]; else a flat one at 0) and d_mean of the scene's [cell] diameters. `why` says why there
+// profile (/surface, /series times) averaged over the window (window_surface), the glued layers
+// (/cell glued_particles > 0: rough walls, whose layers are diameter_max of the scene's [cell]
+// deep, on the floor z = 0 and on the side walls at the grid's y ends; else flat walls there) and
+// d_mean of the scene's [cell] diameters. `why` says why there
 // is no mask (no surface profile, not a cell run); then `bulk` is empty. Read errors throw.
 enum class BandSelection {
   geometric_bulk,  // the default: band cells in the geometric bulk
@@ -56,7 +59,7 @@ struct BandBulk {
   std::vector<double> phi, band, bo_local, y, z;  // the window's fields (bo_local: empty without)
   std::vector<std::uint8_t> bulk;                 // the geometric mask, per cell; empty: none
   std::vector<double> z_surf;                     // per column, m (NaN: unknown)
-  double floor_top = 0, d_mean = 0;               // m
+  BulkGeometry geometry;                          // of the mask
   bool stored = false;                            // read back (true) or recomputed (false)
   std::string why;                                // why `bulk` is empty ("" when it is not)
   // The band cells with a finite φ in the selection (empty for geometric_bulk without a mask).

@@ -188,26 +188,30 @@ std::vector<std::uint8_t> bulk_cells(const std::vector<double>& phi, const Field
   return bulk;
 }
 
-std::vector<std::uint8_t> geometric_bulk_cells(const FieldGrid& g, double floor_top, double d_mean,
-                                               const std::vector<double>& z_surf,
-                                               double above_floor_dp, double below_surface_dp) {
+std::vector<std::uint8_t> geometric_bulk_cells(const FieldGrid& g, const BulkGeometry& b,
+                                               const std::vector<double>& z_surf) {
   check_grid(g, "geometric_bulk_cells");
   if (z_surf.size() != static_cast<std::size_t>(g.ny))
     throw std::invalid_argument("geometric_bulk_cells: z_surf.size() != ny");
-  if (!finite_positive(d_mean) || !(above_floor_dp >= 0) || !(below_surface_dp >= 0) ||
-      !std::isfinite(above_floor_dp) || !std::isfinite(below_surface_dp))
+  const auto margin = [](double m) { return std::isfinite(m) && m >= 0; };
+  if (!finite_positive(b.d_mean) || !margin(b.above_floor_dp) || !margin(b.below_surface_dp) ||
+      !margin(b.from_wall_dp))
     throw std::invalid_argument(
         "geometric_bulk_cells: need d_mean > 0 and finite, non-negative margins");
   const auto ny = static_cast<std::size_t>(g.ny);
   std::vector<std::uint8_t> bulk(cells(g), 0);
-  // Both bounds inclusive to rounding (1e-9 d_mean), so that a centre exactly on one counts.
-  const double eps = 1e-9 * d_mean;
-  const double z_lo = floor_top + above_floor_dp * d_mean - eps;  // NaN floor: no cell passes
-  for (int k = 0; k < g.nz; ++k) {
-    const double zc = g.z0 + (k + 0.5) * g.dz;
-    for (std::size_t j = 0; j < ny; ++j)
-      bulk[static_cast<std::size_t>(k) * ny + j] =
-          zc >= z_lo && zc <= z_surf[j] - below_surface_dp * d_mean + eps;  // NaN surface: false
+  // Every bound inclusive to rounding (1e-9 d_mean), so that a centre exactly on one counts.
+  const double d = b.d_mean, eps = 1e-9 * d;
+  const double z_lo = b.floor_top + b.above_floor_dp * d - eps;  // NaN floor: no cell passes
+  const double y_lo = b.wall_lo + b.from_wall_dp * d - eps, y_hi = b.wall_hi - b.from_wall_dp * d + eps;
+  for (std::size_t j = 0; j < ny; ++j) {
+    const double yc = g.y0 + (static_cast<double>(j) + 0.5) * g.dy;
+    if (!(yc >= y_lo && yc <= y_hi)) continue;
+    const double z_hi = z_surf[j] - b.below_surface_dp * d + eps;  // NaN surface: no cell passes
+    for (int k = 0; k < g.nz; ++k) {
+      const double zc = g.z0 + (k + 0.5) * g.dz;
+      bulk[static_cast<std::size_t>(k) * ny + j] = zc >= z_lo && zc <= z_hi;
+    }
   }
   return bulk;
 }
@@ -256,15 +260,25 @@ std::vector<double> window_surface(const std::vector<double>& strip_y,
           std::upper_bound(strip_y.begin(), strip_y.end(), y) - strip_y.begin());
       const std::size_t lo = hi - 1;
       const double u = (y - strip_y[lo]) / (strip_y[hi] - strip_y[lo]);
-      // On a strip centre: that strip alone; between two: NaN at either end gives NaN.
-      out[j] = u == 0 ? strip[lo] : (1 - u) * strip[lo] + u * strip[hi];
+      // On a strip centre (to rounding): that strip alone; between two: NaN at either end
+      // gives NaN.
+      out[j] = u < 1e-9 ? strip[lo] : u > 1 - 1e-9 ? strip[hi] : (1 - u) * strip[lo] + u * strip[hi];
     }
   }
   return out;
 }
 
-double scene_floor_top(const Scene& s) {
-  return s.domain_min.z + (s.cell ? glued_floor_top(*s.cell) : 0.0);
+BulkGeometry scene_bulk_geometry(const Scene& s, double d_mean) {
+  BulkGeometry b;
+  b.d_mean = d_mean;
+  b.floor_top = s.domain_min.z;
+  if (s.cell) {
+    const double depth = glued_layer_depth(*s.cell);
+    b.floor_top += depth;
+    b.wall_lo = s.domain_min.y + depth;
+    b.wall_hi = s.domain_max.y - depth;
+  }
+  return b;
 }
 
 std::vector<std::uint8_t> shear_band(const std::vector<double>& eps, const FieldGrid& g,

@@ -21,6 +21,7 @@
 // silent 0. With S = 0 every φ and v is NaN.
 #include <cstddef>
 #include <cstdint>
+#include <limits>
 #include <vector>
 
 #include "engine/particles.hpp"
@@ -85,25 +86,44 @@ class FieldAccumulator {
 std::vector<double> strain_rate(const std::vector<double>& vx, const FieldGrid& g);
 
 // The band's bulk by geometry (issue 18), the cells the band scalars and the Bo_c fit use: 1 for
-// the cells whose centre z_c lies
-//     z_c >= floor_top + above_floor_dp d_mean     (clear of the glued floor layer), and
-//     z_c <= z_surf[j] - below_surface_dp d_mean   (clear of the free surface of its column j),
-// (both bounds inclusive, to rounding), 0 elsewhere and in a column whose z_surf is NaN (no
-// surface known there). Never chosen by φ:
-// a cell's φ is the outcome the fit explains, and a mask that drops dilated cells (bulk_cells
-// below) removes the very cells that carry the slope. Why these margins: the glued layer's cells
-// hold its grains' gaps (the glued grains are not deposited: φ ≈ 0.3 in the floor row), the
-// partly filled cells under the surface have a low φ and a pressure p -> 0, so Bo_loc ∝ 1/p
-// diverges there; one d_p clears the first, two d_p the second (a surface cell is partly filled
-// over about one d_p, and its neighbour's stress still feels it). The paper states neither
-// margin: it fits "shear-band cells" (its variant: every band cell, no mask). Lengths in m;
-// z_surf has one value per column (g.ny), e.g. from window_surface. Throws std::invalid_argument
-// for a bad grid, z_surf.size() != ny, d_mean not positive and finite or negative margins.
-inline constexpr double kBulkAboveFloorDp = 1.0, kBulkBelowSurfaceDp = 2.0;
-std::vector<std::uint8_t> geometric_bulk_cells(const FieldGrid& g, double floor_top, double d_mean,
-                                               const std::vector<double>& z_surf,
-                                               double above_floor_dp = kBulkAboveFloorDp,
-                                               double below_surface_dp = kBulkBelowSurfaceDp);
+// the cells whose centre (y_c, z_c) lies
+//     z_c >= floor_top + above_floor_dp d_mean         (clear of the glued floor layer),
+//     z_c <= z_surf[j] - below_surface_dp d_mean       (clear of the free surface of its column j),
+//     wall_lo + from_wall_dp d_mean <= y_c <= wall_hi - from_wall_dp d_mean
+//                                                      (clear of the side walls' glued layers),
+// (every bound inclusive, to rounding), 0 elsewhere and in a column whose z_surf is NaN (no
+// surface known there). Never chosen by φ: a cell's φ is the outcome the fit explains, and a mask
+// that drops dilated cells (bulk_cells below) removes the very cells that carry the slope.
+// Why these margins: the cells of a glued layer hold its grains' gaps (the glued grains are not
+// deposited: φ ≈ 0.3 in the floor row), and the partly filled cells under the surface have a low
+// φ and a pressure p -> 0, so Bo_loc ∝ 1/p diverges there; one d_p clears the first, two d_p the
+// second (a surface cell is partly filled over about one d_p, and its neighbour's stress still
+// feels it). The issue names the floor and the surface; the side walls' glued layers are the
+// floor's turned on end (the same φ ≈ 0.3 cells, where a band reaching the wall of a narrow cell
+// would pick them up), so they get the floor's margin: a choice of ours (from_wall_dp = 0 drops
+// it). The paper states no margin: it fits "shear-band cells" (its variant: every band cell, no
+// mask; study/results.hpp BandSelection::all_band). Lengths in m; z_surf has one value per column
+// (g.ny), e.g. from window_surface. Throws std::invalid_argument for a bad grid, z_surf.size() !=
+// ny, d_mean not positive and finite or negative margins.
+inline constexpr double kBulkAboveFloorDp = 1.0, kBulkBelowSurfaceDp = 2.0, kBulkFromWallDp = 1.0;
+struct BulkGeometry {
+  double d_mean = 0;     // m
+  double floor_top = 0;  // m, the top of the glued floor layer (the floor itself without one)
+  // m, the inner faces of the side walls' glued layers (the walls themselves without them);
+  // -inf / +inf: no side walls.
+  double wall_lo = -std::numeric_limits<double>::infinity();
+  double wall_hi = std::numeric_limits<double>::infinity();
+  double above_floor_dp = kBulkAboveFloorDp, below_surface_dp = kBulkBelowSurfaceDp,
+         from_wall_dp = kBulkFromWallDp;
+};
+std::vector<std::uint8_t> geometric_bulk_cells(const FieldGrid& g, const BulkGeometry& b,
+                                               const std::vector<double>& z_surf);
+
+// The bulk geometry of a scene, with d_mean its mean diameter: for a [cell], the floor's and side
+// walls' glued layers glued_layer_depth (engine/cell.hpp) inside the domain's floor and side walls
+// (rough walls; flat ones: the walls themselves); without a [cell], the domain's bottom and no
+// side walls.
+BulkGeometry scene_bulk_geometry(const Scene& scene, double d_mean);
 
 // The surface over a field window at the grid's column centres, for geometric_bulk_cells: each
 // strip's z_surf (profiles: samples x strips, row-major, as /surface/z_surf) averaged over the
@@ -118,10 +138,6 @@ std::vector<std::uint8_t> geometric_bulk_cells(const FieldGrid& g, double floor_
 std::vector<double> window_surface(const std::vector<double>& strip_y,
                                    const std::vector<double>& profiles, const std::vector<double>& t,
                                    double t0, double t1, const FieldGrid& g);
-
-// The top of the glued floor layer of a scene, m: domain_min.z + glued_floor_top (engine/cell.hpp)
-// for a [cell]; without one there is no glued floor, and it is the bottom of the domain.
-double scene_floor_top(const Scene& scene);
 
 // The old, φ-based bulk (kept as an option; the defaults use geometric_bulk_cells): 1 where φ of
 // the cell and of the cells directly above and below it are all at least `fraction` of the median

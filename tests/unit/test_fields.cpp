@@ -342,15 +342,18 @@ TEST(BulkCells, SurfaceFloorAndEdgesAreNotBulk) {
 }
 
 // geometric_bulk_cells on a synthetic grid with a known floor and surface: 4 columns x 10 rows of
-// 1 mm from z = 0, the glued floor's top at 1.24 mm, d_mean 1 mm. A cell is bulk when its centre
-// (k + 0.5) mm is >= 2.24 mm (rows k >= 2) and <= z_surf - 2 mm. Surfaces 8.0, 7.4, NaN, 5.5 mm:
-// column 0 up to 6.0 mm (k <= 5), column 1 up to 5.4 (k <= 4), column 2 none (no surface known),
-// column 3 up to 3.5 mm (k <= 3: the bound is inclusive, 3.5 <= 3.5).
+// 1 mm from z = 0, the glued floor's top at 1.24 mm, d_mean 1 mm, no side walls. A cell is bulk
+// when its centre (k + 0.5) mm is >= 2.24 mm (rows k >= 2) and <= z_surf - 2 mm. Surfaces 8.0,
+// 7.4, NaN, 5.5 mm: column 0 up to 6.0 mm (k <= 5), column 1 up to 5.4 (k <= 4), column 2 none (no
+// surface known), column 3 up to 3.5 mm (k <= 3: the bound is inclusive, 3.5 <= 3.5).
 TEST(GeometricBulk, KnownFloorAndSurface) {
   wetdem::FieldGrid g;
   g.ny = 4, g.nz = 10, g.dy = g.dz = 1e-3, g.lx = 1e-2;
   const std::vector<double> z_surf{8.0e-3, 7.4e-3, std::nan(""), 5.5e-3};
-  const auto bulk = wetdem::geometric_bulk_cells(g, 1.24e-3, 1e-3, z_surf);
+  wetdem::BulkGeometry geo;
+  geo.d_mean = 1e-3;
+  geo.floor_top = 1.24e-3;
+  const auto bulk = wetdem::geometric_bulk_cells(g, geo, z_surf);
   const int top[4] = {5, 4, -1, 3};
   int n = 0;
   for (int k = 0; k < g.nz; ++k)
@@ -361,20 +364,37 @@ TEST(GeometricBulk, KnownFloorAndSurface) {
   EXPECT_EQ(n, 4 + 3 + 0 + 2);
   // Other margins: 0 d_p above the floor admits row 1 (1.5 >= 1.24), 3 d_p under the surface
   // drops the top bulk row of each column.
-  const auto wide = wetdem::geometric_bulk_cells(g, 1.24e-3, 1e-3, z_surf, 0.0, 3.0);
-  EXPECT_EQ(wide[1 * 4 + 0], 1);
-  EXPECT_EQ(wide[5 * 4 + 0], 0);
-  EXPECT_EQ(wide[4 * 4 + 0], 1);
+  wetdem::BulkGeometry wide = geo;
+  wide.above_floor_dp = 0, wide.below_surface_dp = 3;
+  const auto w = wetdem::geometric_bulk_cells(g, wide, z_surf);
+  EXPECT_EQ(w[1 * 4 + 0], 1);
+  EXPECT_EQ(w[5 * 4 + 0], 0);
+  EXPECT_EQ(w[4 * 4 + 0], 1);
+  // Side walls' glued layers with inner faces at 0.2 and 3.6 mm: columns whose centre lies within
+  // 1 d_p of them (0.5 < 1.2, 3.5 > 2.6) are not bulk; columns 1 and 2 (1.5, 2.5) may be.
+  wetdem::BulkGeometry walls = geo;
+  walls.wall_lo = 0.2e-3, walls.wall_hi = 3.6e-3;
+  const auto v = wetdem::geometric_bulk_cells(g, walls, z_surf);
+  for (int k = 0; k < g.nz; ++k) {
+    EXPECT_EQ(v[k * 4 + 0], 0);
+    EXPECT_EQ(v[k * 4 + 1], bulk[k * 4 + 1]);
+    EXPECT_EQ(v[k * 4 + 3], 0);
+  }
   // A flat floor (top at 0) and a grid offset in z: the centres move with z0.
   g.z0 = 0.25e-3;
-  const auto shifted = wetdem::geometric_bulk_cells(g, 0.0, 1e-3, z_surf);
+  geo.floor_top = 0;
+  const auto shifted = wetdem::geometric_bulk_cells(g, geo, z_surf);
   EXPECT_EQ(shifted[0 * 4 + 0], 0);  // 0.75 mm < 1 mm
   EXPECT_EQ(shifted[1 * 4 + 0], 1);  // 1.75 mm
   EXPECT_EQ(shifted[5 * 4 + 0], 1);  // 5.75 <= 6.0
   EXPECT_EQ(shifted[6 * 4 + 0], 0);
-  EXPECT_THROW(wetdem::geometric_bulk_cells(g, 0.0, 1e-3, {1, 2}), std::invalid_argument);
-  EXPECT_THROW(wetdem::geometric_bulk_cells(g, 0.0, 0.0, z_surf), std::invalid_argument);
-  EXPECT_THROW(wetdem::geometric_bulk_cells(g, 0.0, 1e-3, z_surf, -1.0), std::invalid_argument);
+  EXPECT_THROW(wetdem::geometric_bulk_cells(g, geo, {1, 2}), std::invalid_argument);
+  wetdem::BulkGeometry bad = geo;
+  bad.d_mean = 0;
+  EXPECT_THROW(wetdem::geometric_bulk_cells(g, bad, z_surf), std::invalid_argument);
+  bad = geo;
+  bad.above_floor_dp = -1;
+  EXPECT_THROW(wetdem::geometric_bulk_cells(g, bad, z_surf), std::invalid_argument);
 }
 
 // window_surface: 3 strips at y = 1, 3, 5 mm; samples at t = 0, 1, 2, 3 s. Over [1, 2] the strips
@@ -405,4 +425,30 @@ TEST(WindowSurface, AverageOverTheWindowAndInterpolateAtColumns) {
   for (double v : early) EXPECT_TRUE(std::isnan(v));
   EXPECT_THROW(wetdem::window_surface(y, {1, 2}, t, 0, 1, g), std::invalid_argument);
   EXPECT_THROW(wetdem::window_surface({2e-3, 1e-3, 3e-3}, prof, t, 0, 1, g), std::invalid_argument);
+}
+
+// scene_bulk_geometry: a rough cell's glued layers are diameter_max deep on the floor and on both
+// side walls (engine/cell.hpp glued_layer_depth), a flat cell's walls are the faces themselves,
+// and a scene without a cell has its domain's bottom and no side walls.
+TEST(GeometricBulk, GeometryOfAScene) {
+  wetdem::Scene s;
+  s.domain_min = {0, 0, 0};
+  s.domain_max = {10e-3, 24e-3, 12e-3};
+  s.cell = wetdem::CellSpec{};  // rough, diameter_max 1.24 mm
+  wetdem::BulkGeometry b = wetdem::scene_bulk_geometry(s, 1.035e-3);
+  EXPECT_EQ(b.d_mean, 1.035e-3);
+  EXPECT_EQ(b.floor_top, 1.24e-3);
+  EXPECT_EQ(b.wall_lo, 1.24e-3);
+  EXPECT_EQ(b.wall_hi, 24e-3 - 1.24e-3);
+  s.cell->rough_walls = false;
+  b = wetdem::scene_bulk_geometry(s, 1.035e-3);
+  EXPECT_EQ(b.floor_top, 0);
+  EXPECT_EQ(b.wall_lo, 0);
+  EXPECT_EQ(b.wall_hi, 24e-3);
+  s.cell.reset();
+  s.domain_min.z = -1e-3;
+  b = wetdem::scene_bulk_geometry(s, 1e-3);
+  EXPECT_EQ(b.floor_top, -1e-3);
+  EXPECT_TRUE(std::isinf(b.wall_lo) && b.wall_lo < 0);
+  EXPECT_TRUE(std::isinf(b.wall_hi) && b.wall_hi > 0);
 }

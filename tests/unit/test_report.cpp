@@ -83,8 +83,13 @@ class StudyDir {
       rf.write_table("/fields/0/z_surf", {4e-3, 4e-3, 4e-3}, 1, {"z_surf"});
       rf.write_table("/fields/0/band_pairs", f.pairs, 2, {"bo_local", "phi"});
       rf.set_attribute("/fields/0", "band_pairs_cells", kBandPairsGeometric);
-      rf.set_attribute("/fields/0", "bulk_floor_top", 1.24e-3);
       rf.set_attribute("/fields/0", "bulk_d_mean", 1.035e-3);
+      rf.set_attribute("/fields/0", "bulk_floor_top", 1.24e-3);
+      rf.set_attribute("/fields/0", "bulk_wall_lo", 1.24e-3);
+      rf.set_attribute("/fields/0", "bulk_wall_hi", 3e-3 - 1.24e-3);
+      rf.set_attribute("/fields/0", "bulk_above_floor_dp", 1.0);
+      rf.set_attribute("/fields/0", "bulk_below_surface_dp", 2.0);
+      rf.set_attribute("/fields/0", "bulk_from_wall_dp", 1.0);
       rf.set_attribute("/fields/0", "t0", 0.5);
       rf.set_attribute("/fields/0", "t1", 1.0);
       rf.set_attribute("/deposition", "settled", static_cast<std::int64_t>(f.settled));

@@ -47,7 +47,8 @@ RunRecord::FieldWindow window(double t0, double t1, std::size_t samples, double 
   w.band_pairs = {0.1, phi};
   w.bulk = {0, 1, 1, 0};
   w.z_surf = {2.5, 2.5};
-  w.floor_top = 0.25, w.d_mean = 1.0, w.above_floor_dp = 1, w.below_surface_dp = 2;
+  w.floor_top = 0.25, w.d_mean = 1.0, w.wall_lo = 0.25, w.wall_hi = 1.75;
+  w.above_floor_dp = 1, w.below_surface_dp = 2, w.from_wall_dp = 1;
   w.y = {0.5, 1.5};
   w.z = {0.5, 1.5};
   w.t0 = t0, w.t1 = t1, w.samples = samples;
@@ -122,6 +123,8 @@ TEST_F(RunRecordTest, WhatIsWrittenReadsBackUnderTheDocumentedNames) {
   EXPECT_EQ(r.field(1, "z_surf"), (std::vector<double>{2.5, 2.5}));
   EXPECT_EQ(r.field_attribute(1, "bulk_floor_top"), 0.25);
   EXPECT_EQ(r.field_attribute(1, "bulk_d_mean"), 1.0);
+  EXPECT_EQ(r.field_attribute(1, "bulk_wall_hi"), 1.75);
+  EXPECT_EQ(r.field_attribute(1, "bulk_from_wall_dp"), 1.0);
   EXPECT_EQ(RunRecord::field_window_path(1), "/fields/1");
 
   EXPECT_EQ(r.snapshots(), (std::vector<int>{0}));
