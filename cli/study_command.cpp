@@ -22,6 +22,7 @@
 #include "study/check.hpp"
 #include "study/progress.hpp"
 #include "study/regime.hpp"
+#include "study/results.hpp"
 #include "study/scheduler.hpp"
 #include "study/slurm.hpp"
 #include "study/study_dir.hpp"
@@ -291,6 +292,15 @@ int results(const StudyOptions& o) {
     if (!o.study.empty() && study != o.study) continue;
     for (const CatalogueRun& r : cat.runs(study)) {
       Row row{study, r, cat.results(r.id)};
+      // Results recorded before issue 18 (band_cells without band_phi_all) hold band_phi and
+      // band_bo_local over every band cell: read them again from the run file, as the report does
+      // (study/results.hpp read_band_bulk recomputes the bulk), when it can be read.
+      if (r.status == "done" && row.res.count("band_cells") && !row.res.count("band_phi_all")) {
+        try {
+          row.res = read_run_results(StudyDir(o.dir).run(r.id).run_file().string());
+        } catch (const std::exception&) {
+        }
+      }
       for (const auto& [k, v] : row.res) keys.insert(k);
       rows.push_back(std::move(row));
     }

@@ -6,13 +6,17 @@
 //
 // Content, from the study directory's catalogue and run files (study/study_dir.hpp):
 //   A/A0 against time, one plot per V, one curve per γ              (paper Figs. 4 and 9)
-//   φ(y, z) maps of the smallest, a middle and the largest γ per V  (Figs. 3 and 8)
+//   φ(y, z) maps of the smallest, a middle and the largest γ per V  (Figs. 3 and 8), the band
+//   outlined and its bulk dashed
 //   the regime per V: band width W(z) and surface z_surf(y) at the end of shear, one curve per
 //   run, and a table of the band fit, heave and verdict band / blocks per run (study/regime.hpp)
 //   y–z snapshots coloured by v_x, the driest and most cohesive run  (Figs. 2 and 5)
 //   runs at equal Bo and V but different (γ, ρp) side by side        (Figs. 5–7)
-//   φ against Bo_loc of the shear-band cells per V with both fits    (Fig. 10)
-//   the Bo_c / φ0 table against the paper's, the collapse verdicts, the run table, provenance.
+//   φ against Bo_loc of the band's bulk cells per V with both fits   (Fig. 10)
+//   the Bo_c / φ0 table (bootstrap intervals over runs, the runs behind each fit) against the
+//   paper's, the same for every band cell (the paper's selection), the collapse verdicts
+//   (collapse / no collapse / inconclusive, with numbers and reasons), the points' means over
+//   their replicas, the run table, provenance.
 // Whatever is missing (a run not done, a run file without fields or snapshots, a fit that is not
 // possible) is shown as missing, with the reason; nothing is left out silently.
 #include <string>

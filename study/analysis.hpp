@@ -33,7 +33,9 @@ struct BondFit {
 // standard error by the delta method from the covariance of (a, b) (GSL scales it by the residual
 // variance chi2 / (n - 2)); 95 % intervals a ± t se from the Student t quantile with n - 2 degrees
 // of freedom (gsl_cdf_tdist_Pinv). The Bo_c interval is the symmetric delta-method one: fine while
-// bo_c_se << bo_c (slope well resolved), too narrow on the high side when it is not.
+// bo_c_se << bo_c (slope well resolved), too narrow on the high side when it is not. All of these
+// treat the pairs as independent, which the cells of a study are not (below): the study's
+// intervals come from fit_bond_bootstrap, which uses these fits for the point estimate only.
 // Throws std::invalid_argument, naming the reason, for lengths that differ, fewer than 3 pairs,
 // non-finite values, all Bo_loc equal (no slope), a slope >= 0 (no critical Bond number) or an
 // intercept φ0 <= 0 (Bo_c would not be positive). Never returns a NaN fit.
