@@ -546,6 +546,9 @@ void note_missing_data(Report& rep, const StudyRuns& s) {
     for (const std::string& why :
          {r->why_no_series(), r->why_no_fields(), r->why_no_snapshots(), r->results_problem})
       if (!why.empty()) rep.note_missing(why);
+    if (r->has_fields && r->bulk.empty())
+      rep.note_missing(fmt::format("run {}: no band bulk (band φ, Bo_loc and the fit leave it out): {}",
+                                   r->run.id, r->bulk_why));
   }
 }
 
@@ -1057,7 +1060,7 @@ std::string run_table_section(const StudyRuns& s, const Catalogue& cat) {
       "<table><tr><th>id</th><th>Bo</th><th>γ (N/m)</th><th>ρp (kg/m³)</th><th>V (m/s)</th>" + scene_th +
       "<th>status</th><th>simulated shear time (s)</th><th>wall time "
       "(s)</th><th>particle-steps/s</th>"
-      "<th>A/A0 stationary</th><th>band φ</th><th>data</th></tr>\n";
+      "<th>A/A0 stationary</th><th>band φ (bulk)</th><th>data</th></tr>\n";
   for (const RunData& d : s.data) {
     auto res = [&](const char* key) {
       const auto it = d.results.find(key);
