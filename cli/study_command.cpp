@@ -4,9 +4,9 @@
 #include <fmt/ranges.h>
 
 #include <CLI/CLI.hpp>
+#include <algorithm>
 #include <cmath>
 #include <cstdio>
-#include <algorithm>
 #include <filesystem>
 #include <iostream>
 #include <map>
@@ -322,7 +322,8 @@ int results(const StudyOptions& o) {
     for (const auto& k : keys) header += fmt::format(",{0},{0}_lo,{0}_hi,{0}_n", k);
     std::cout << header << '\n';
     std::vector<std::string> point_keys;
-    for (const Row& row : rows) point_keys.push_back(row.study + '\n' + replica_point_key(row.run.canonical));
+    for (const Row& row : rows)
+      point_keys.push_back(row.study + '\n' + replica_point_key(row.run.canonical));
     for (const std::vector<std::size_t>& g : group_by_key(point_keys)) {
       const Row& first = rows[g.front()];
       const CatalogueRun& r = first.run;
@@ -332,9 +333,9 @@ int results(const StudyOptions& o) {
         ids += (ids.empty() ? "" : " ") + rows[i].run.id;
         done += rows[i].run.status == "done";
       }
-      std::cout << first.study << ',' << ids << ',' << csv_number(r.bond) << ',' << csv_number(r.gamma) << ','
-                << csv_number(r.rho_p) << ',' << csv_number(r.v_shear) << ',' << csv_number(r.damping_an) << ','
-                << g.size() << ',' << done;
+      std::cout << first.study << ',' << ids << ',' << csv_number(r.bond) << ','
+                << csv_number(r.gamma) << ',' << csv_number(r.rho_p) << ',' << csv_number(r.v_shear)
+                << ',' << csv_number(r.damping_an) << ',' << g.size() << ',' << done;
       for (const auto& k : scene_keys) {
         const auto it = r.scene.find(k);
         std::cout << ',' << (it == r.scene.end() ? std::string() : csv_field(it->second));
@@ -351,13 +352,15 @@ int results(const StudyOptions& o) {
           continue;
         }
         if (result_name(k, x.front())) {  // categorical (regime): the name when all agree
-          const bool same = std::all_of(x.begin(), x.end(), [&](double v) { return v == x.front(); });
-          std::cout << ',' << (same ? *result_name(k, x.front()) : std::string("mixed")) << ",,," << x.size();
+          const bool same =
+              std::all_of(x.begin(), x.end(), [&](double v) { return v == x.front(); });
+          std::cout << ',' << (same ? *result_name(k, x.front()) : std::string("mixed")) << ",,,"
+                    << x.size();
           continue;
         }
         const ReplicaMean m = replica_mean(x);
-        std::cout << ',' << csv_number(m.mean) << ',' << (m.has_interval() ? csv_number(m.lo) : "") << ','
-                  << (m.has_interval() ? csv_number(m.hi) : "") << ',' << m.n;
+        std::cout << ',' << csv_number(m.mean) << ',' << (m.has_interval() ? csv_number(m.lo) : "")
+                  << ',' << (m.has_interval() ? csv_number(m.hi) : "") << ',' << m.n;
       }
       std::cout << '\n';
     }

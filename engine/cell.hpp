@@ -37,7 +37,9 @@ CellLayout build_cell(const CellSpec& spec);
 // layer's inner face lies diameter_max from its wall (no glued grain reaches beyond it); flat walls
 // have none (0). The bed is inserted inside these faces, and the band's bulk
 // (engine/observers/fields.hpp) keeps clear of them.
-inline double glued_layer_depth(const CellSpec& spec) { return spec.rough_walls ? spec.diameter_max : 0.0; }
+inline double glued_layer_depth(const CellSpec& spec) {
+  return spec.rough_walls ? spec.diameter_max : 0.0;
+}
 
 class System;
 class StateArchive;

@@ -226,7 +226,8 @@ std::string render(const HeatMap& m) {
   const bool have_values = m.values.size() == nx * ny && nx > 0 && ny > 0;
   const bool masked2 = have_values && m.mask2.size() == m.values.size();
   // The second key line: about 0.55 em per character of 12 px.
-  const double key2 = masked2 ? left + 30 + 6.8 * static_cast<double>(text_length(m.mask2_label)) : 0;
+  const double key2 =
+      masked2 ? left + 30 + 6.8 * static_cast<double>(text_length(m.mask2_label)) : 0;
   const double width =
       std::max({bar_x + bar_w + 90, left + 340, left + 8.0 * static_cast<double>(longest), key2});
   const double height = top + ch + 80 + (masked2 ? 18 : 0);

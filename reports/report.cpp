@@ -211,7 +211,8 @@ RunData load_run(const std::string& dir, const CatalogueRun& r, const Catalogue&
     try {
       d.results = read_run_results(d.file);
     } catch (const std::exception& e) {
-      if (d.results.empty()) d.results_problem = fmt::format("run {}: no scalar results: {}", r.id, e.what());
+      if (d.results.empty())
+        d.results_problem = fmt::format("run {}: no scalar results: {}", r.id, e.what());
     }
   }
   return d;
@@ -447,8 +448,9 @@ std::string phi_map(const RunData& r) {
   if (r.band.size() == r.phi.size()) m.mask = r.band;
   if (r.bulk.size() == r.phi.size()) {
     m.mask2 = r.bulk;
-    m.mask2_label = fmt::format("dashed: the bulk (≥ {:g} d_p from the glued layers, ≥ {:g} d_p under the surface)",
-                                kBulkAboveFloorDp, kBulkBelowSurfaceDp);
+    m.mask2_label = fmt::format(
+        "dashed: the bulk (≥ {:g} d_p from the glued layers, ≥ {:g} d_p under the surface)",
+        kBulkAboveFloorDp, kBulkBelowSurfaceDp);
   }
   m.lo = kPhiLo;
   m.hi = kPhiHi;
@@ -464,8 +466,11 @@ std::string phi_caption(const RunData& r) {
       "(/fields/{}).{}",
       html_escape(r.run.id), r.t0, r.t1, r.window,
       r.bulk.size() == r.phi.size()
-          ? fmt::format(" The band's bulk ({}): {} band cells.", r.bulk_stored ? "stored" : "recomputed from the surface profile", r.pair_bo.size())
-          : fmt::format(" <span class=\"missing\">No bulk outlined: {}.</span>", html_escape(r.bulk_why)));
+          ? fmt::format(" The band's bulk ({}): {} band cells.",
+                        r.bulk_stored ? "stored" : "recomputed from the surface profile",
+                        r.pair_bo.size())
+          : fmt::format(" <span class=\"missing\">No bulk outlined: {}.</span>",
+                        html_escape(r.bulk_why)));
 }
 
 std::string snapshot_caption(const RunData& r, const SnapshotFrame& f) {
@@ -547,8 +552,9 @@ void note_missing_data(Report& rep, const StudyRuns& s) {
          {r->why_no_series(), r->why_no_fields(), r->why_no_snapshots(), r->results_problem})
       if (!why.empty()) rep.note_missing(why);
     if (r->has_fields && r->bulk.empty())
-      rep.note_missing(fmt::format("run {}: no band bulk (band φ, Bo_loc and the fit leave it out): {}",
-                                   r->run.id, r->bulk_why));
+      rep.note_missing(
+          fmt::format("run {}: no band bulk (band φ, Bo_loc and the fit leave it out): {}",
+                      r->run.id, r->bulk_why));
   }
 }
 
@@ -754,8 +760,11 @@ std::string equal_bo_section(Report& rep, const StudyRuns& s) {
 
 // A bootstrap interval "[lo, hi]" (hi may be ∞), or why there is none.
 std::string interval_text(const BondBootstrap& b, double lo, double hi, int digits = 4) {
-  if (!b.has_interval) return fmt::format("<span class=\"missing\">(no interval: {})</span>", html_escape(b.why));
-  auto end = [&](double x) { return std::isinf(x) ? std::string(x > 0 ? "∞" : "−∞") : num(x, digits); };
+  if (!b.has_interval)
+    return fmt::format("<span class=\"missing\">(no interval: {})</span>", html_escape(b.why));
+  auto end = [&](double x) {
+    return std::isinf(x) ? std::string(x > 0 ? "∞" : "−∞") : num(x, digits);
+  };
   return fmt::format("[{}, {}]", end(lo), end(hi));
 }
 
@@ -776,8 +785,10 @@ std::string fit_row(double v, const std::string& kind, const std::vector<FitRun>
         "<td>{}</td><td>{:.2f}</td><td>{}</td></tr>\n",
         v, kind, b.runs, b.points, f.n,
         fixed ? fmt::format("{:.4f} (fixed)", f.phi0)
-              : fmt::format("{:.4f} {}", f.phi0, b.has_interval ? interval_text(b, b.phi0_lo, b.phi0_hi)
-                                                                : std::string("<span class=\"missing\">(no interval)</span>")),
+              : fmt::format("{:.4f} {}", f.phi0,
+                            b.has_interval
+                                ? interval_text(b, b.phi0_lo, b.phi0_hi)
+                                : std::string("<span class=\"missing\">(no interval)</span>")),
         num(f.bo_c), interval_text(b, b.bo_c_lo, b.bo_c_hi), paper_cell, kPaperPhi0,
         num(f.residual_rms, 3));
   } catch (const std::invalid_argument& e) {
@@ -828,7 +839,8 @@ std::string fit_figure(Report& rep, double v, const std::vector<const RunData*>&
     n_pairs += fr.bo_local.size();
     bulk_runs.push_back(std::move(fr));
     all_runs.push_back({r->run.id, r->point, r->all_bo, r->all_phi});
-    if (r->bulk.empty()) p.notes.push_back(fmt::format("no bulk: {}: {}", run_label(*r, lc), r->bulk_why));
+    if (r->bulk.empty())
+      p.notes.push_back(fmt::format("no bulk: {}: {}", run_label(*r, lc), r->bulk_why));
     p.curves.push_back(std::move(c));
   }
   if (x_hi <= 0) x_hi = 1;
@@ -858,7 +870,8 @@ std::string fit_figure(Report& rep, double v, const std::vector<const RunData*>&
       p.notes.push_back(fmt::format("no fit ({}): {}", kind, error));
     }
     BondBootstrap keep_all;
-    paper_rows += fit_row(v, "every band cell, " + kind, all_runs, fixed, paper_cell, rep, &b, keep_all, error);
+    paper_rows += fit_row(v, "every band cell, " + kind, all_runs, fixed, paper_cell, rep, &b,
+                          keep_all, error);
   }
   if (paper)
     line(fmt::format("paper: Bo_c = {:.2f}", *paper), kPaperPhi0, -kPaperPhi0 / *paper,
@@ -878,7 +891,8 @@ std::string fit_section(Report& rep, const StudyRuns& s) {
   body += fmt::format(
       "<p>Each point is one cell of a run's last field window that is in the shear band and in "
       "its bulk (dashed on the φ maps: at least {:g} d_p above the glued floor, at least {:g} d_p "
-      "below the surface, at least {:g} d_p from the side walls' glued layers), with its local Bond number Bo_loc = F_max / (p ⟨d⟩²) and its φ. The "
+      "below the surface, at least {:g} d_p from the side walls' glued layers), with its local "
+      "Bond number Bo_loc = F_max / (p ⟨d⟩²) and its φ. The "
       "cells are chosen by geometry only: the φ &lt; 0.75 × median drop of earlier versions, which "
       "removed the most dilated cells and so flattened the slope, is gone. Fitted to all points at "
       "one V: φ = φ0 (1 − Bo_loc / Bo_c) with φ0 free (solid black, least squares φ = a + b "
@@ -917,9 +931,11 @@ std::string collapse_section(Report& rep, const StudyRuns& s) {
     CollapseSource c;
     c.id = r->run.id;
     c.point = r->point;
-    c.bond = r->run.bond, c.gamma = r->run.gamma, c.rho_p = r->run.rho_p, c.v_shear = r->run.v_shear;
+    c.bond = r->run.bond, c.gamma = r->run.gamma, c.rho_p = r->run.rho_p,
+    c.v_shear = r->run.v_shear;
     if (r->has_series) c.t = r->t, c.a_over_a0 = r->a;
-    if (const auto it = r->results.find("stationary_stop"); it != r->results.end()) c.stationary_stop = it->second;
+    if (const auto it = r->results.find("stationary_stop"); it != r->results.end())
+      c.stationary_stop = it->second;
     const auto phi = r->results.find("band_phi");
     c.band_phi = phi == r->results.end() ? kNaN : phi->second;
     sources.push_back(c);
@@ -957,21 +973,25 @@ std::string collapse_section(Report& rep, const StudyRuns& s) {
         for (std::size_t p = 0; p < c.points.size(); ++p) {
           std::size_t n = 0;
           for (const CollapseObservable& o : c.observables) n = std::max(n, o.points[p].n);
-          points += fmt::format("{}{} ({})", points.empty() ? "" : "<br>", html_escape(c.points[p]), n);
+          points +=
+              fmt::format("{}{} ({})", points.empty() ? "" : "<br>", html_escape(c.points[p]), n);
         }
         const std::string against = fmt::format(
             "{}<br>{}",
-            std::isfinite(c.neighbour_bond) ? fmt::format("Bo {:.4g} ({} runs)", c.neighbour_bond, c.neighbour_ids.size())
-                                            : std::string("no other Bo &gt; 0"),
-            c.has_dry ? fmt::format("Bo 0 ({} runs)", c.dry_ids.size()) : std::string("no Bo = 0 run"));
+            std::isfinite(c.neighbour_bond)
+                ? fmt::format("Bo {:.4g} ({} runs)", c.neighbour_bond, c.neighbour_ids.size())
+                : std::string("no other Bo &gt; 0"),
+            c.has_dry ? fmt::format("Bo 0 ({} runs)", c.dry_ids.size())
+                      : std::string("no Bo = 0 run"));
         std::string numbers;
         for (const CollapseObservable& o : c.observables) {
           std::string means;
           for (const ReplicaMean& m : o.points)
             means += fmt::format("{}{}", means.empty() ? "" : ", ",
-                                 m.has_interval() ? fmt::format("{} [{}, {}]", num(m.mean), num(m.lo), num(m.hi))
-                                 : m.n == 1       ? num(m.mean) + " (1 run: no interval)"
-                                                  : std::string("none"));
+                                 m.has_interval()
+                                     ? fmt::format("{} [{}, {}]", num(m.mean), num(m.lo), num(m.hi))
+                                 : m.n == 1 ? num(m.mean) + " (1 run: no interval)"
+                                            : std::string("none"));
           numbers += fmt::format(
               "{}<b>{}</b>: {}; within p = {}; Δ to Bo {} = {} (p = {}); Δ to Bo 0 = {} (p = {})",
               numbers.empty() ? "" : "<br>", html_escape(o.name), means, num(o.within_p, 2),
@@ -982,7 +1002,8 @@ std::string collapse_section(Report& rep, const StudyRuns& s) {
                           : c.answer == CollapseAnswer::no_collapse ? "fail"
                                                                     : "missing";
         body += fmt::format(
-            "<tr><td>{:g}</td><td>{:.4g}</td><td>{}</td><td>{}</td><td>{}</td><td class=\"{}\">{}</td>"
+            "<tr><td>{:g}</td><td>{:.4g}</td><td>{}</td><td>{}</td><td>{}</td><td "
+            "class=\"{}\">{}</td>"
             "<td>{}</td></tr>\n",
             c.v_shear, c.bond, points, against, numbers, css, collapse_answer_name(c.answer),
             html_escape(c.reason));
@@ -1012,20 +1033,24 @@ std::string point_table_section(const StudyRuns& s) {
       "run-to-run spread is the noise of every comparison in this report. A point with one run "
       "has a value and no interval: one run says nothing about that noise.</p>\n";
   static const std::vector<std::pair<const char*, const char*>> keys{
-      {"A_over_A0_stationary", "A/A0 stationary"}, {"band_phi", "band φ (bulk)"},
-      {"band_bo_local", "band Bo_loc (median)"}, {"heave_dp", "heave (d_p)"},
+      {"A_over_A0_stationary", "A/A0 stationary"},
+      {"band_phi", "band φ (bulk)"},
+      {"band_bo_local", "band Bo_loc (median)"},
+      {"heave_dp", "heave (d_p)"},
       {"band_width_max_dp", "W max (d_p)"}};
   std::vector<std::string> point_keys;
   for (const RunData* r : s.all) point_keys.push_back(r->point);
-  std::string head = "<tr><th>Bo</th><th>γ (N/m)</th><th>ρp (kg/m³)</th><th>V (m/s)</th><th>runs done</th>";
+  std::string head =
+      "<tr><th>Bo</th><th>γ (N/m)</th><th>ρp (kg/m³)</th><th>V (m/s)</th><th>runs done</th>";
   for (const auto& [k, label] : keys) head += fmt::format("<th>{} [95 %]</th>", label);
   body += "<table>" + head + "</tr>\n";
   for (const std::vector<std::size_t>& g : group_by_key(point_keys)) {
     const RunData& first = *s.all[g.front()];
     std::size_t done = 0;
     for (std::size_t i : g) done += s.all[i]->done();
-    std::string row = fmt::format("<tr><td>{:.4g}</td><td>{:g}</td><td>{:g}</td><td>{:g}</td><td>{} of {}</td>",
-                                  first.run.bond, first.run.gamma, first.run.rho_p, first.run.v_shear, done, g.size());
+    std::string row = fmt::format(
+        "<tr><td>{:.4g}</td><td>{:g}</td><td>{:g}</td><td>{:g}</td><td>{} of {}</td>",
+        first.run.bond, first.run.gamma, first.run.rho_p, first.run.v_shear, done, g.size());
     for (const auto& [k, label] : keys) {
       std::vector<double> x;
       for (std::size_t i : g) {
@@ -1034,9 +1059,12 @@ std::string point_table_section(const StudyRuns& s) {
         if (it != s.all[i]->results.end()) x.push_back(it->second);
       }
       const ReplicaMean m = replica_mean(x);
-      row += m.has_interval() ? fmt::format("<td>{} [{}, {}] (n {})</td>", num(m.mean), num(m.lo), num(m.hi), m.n)
-             : m.n == 1       ? fmt::format("<td>{} <span class=\"missing\">(1 run: no interval)</span></td>", num(m.mean))
-                              : std::string("<td>—</td>");
+      row += m.has_interval() ? fmt::format("<td>{} [{}, {}] (n {})</td>", num(m.mean), num(m.lo),
+                                            num(m.hi), m.n)
+             : m.n == 1
+                 ? fmt::format("<td>{} <span class=\"missing\">(1 run: no interval)</span></td>",
+                               num(m.mean))
+                 : std::string("<td>—</td>");
     }
     body += row + "</tr>\n";
   }
@@ -1056,11 +1084,11 @@ std::string run_table_section(const StudyRuns& s, const Catalogue& cat) {
   }
   std::string scene_th;
   for (const std::string& k : scene_keys) scene_th += fmt::format("<th><code>{}</code></th>", html_escape(k));
-  body +=
-      "<table><tr><th>id</th><th>Bo</th><th>γ (N/m)</th><th>ρp (kg/m³)</th><th>V (m/s)</th>" + scene_th +
-      "<th>status</th><th>simulated shear time (s)</th><th>wall time "
-      "(s)</th><th>particle-steps/s</th>"
-      "<th>A/A0 stationary</th><th>band φ (bulk)</th><th>data</th></tr>\n";
+  body += "<table><tr><th>id</th><th>Bo</th><th>γ (N/m)</th><th>ρp (kg/m³)</th><th>V (m/s)</th>" +
+          scene_th +
+          "<th>status</th><th>simulated shear time (s)</th><th>wall time "
+          "(s)</th><th>particle-steps/s</th>"
+          "<th>A/A0 stationary</th><th>band φ (bulk)</th><th>data</th></tr>\n";
   for (const RunData& d : s.data) {
     auto res = [&](const char* key) {
       const auto it = d.results.find(key);
@@ -1177,7 +1205,8 @@ std::string page_head(const StudyRuns& s, const ReportOutcome& out) {
       "href=\"#regime\">regime</a> · <a "
       "href=\"#snapshots\">snapshots</a> · <a href=\"#equal-bo\">equal Bo</a> · <a "
       "href=\"#fit\">Bo_c "
-      "fit</a> · <a href=\"#collapse\">collapse</a> · <a href=\"#points\">points</a> · <a href=\"#runs\">runs</a> · <a "
+      "fit</a> · <a href=\"#collapse\">collapse</a> · <a href=\"#points\">points</a> · <a "
+      "href=\"#runs\">runs</a> · <a "
       "href=\"#provenance\">provenance</a></p>\n";
   head += "<h2 id=\"missing\">Missing data</h2>\n";
   if (out.missing.empty()) {

@@ -202,7 +202,8 @@ void FieldsObserver::write(RunRecord& record, const System&) const {
     if (series_ && series_->samples() > 0) {
       const std::size_t cols = CellSeries::columns().size();
       std::vector<double> t;
-      for (std::size_t i = 0; i + cols <= series_->rows().size(); i += cols) t.push_back(series_->rows()[i]);
+      for (std::size_t i = 0; i + cols <= series_->rows().size(); i += cols)
+        t.push_back(series_->rows()[i]);
       out.z_surf = window_surface(series_->strip_centres(), series_->profiles(), t, w.t0, w.t1, g);
     }
     const BulkGeometry geo = scene_bulk_geometry(scene_, d_mean_);

@@ -147,8 +147,8 @@ class RunRecord {
 
   // Scalars a run may or may not have (absent: nullopt, never zero).
   struct Scalars {
-    std::optional<double> shear_time, steps_run, wall_seconds, particle_steps_per_second,
-        particles, deposition_time, deposition_settled, deposition_wall_seconds, stationary_stop,
+    std::optional<double> shear_time, steps_run, wall_seconds, particle_steps_per_second, particles,
+        deposition_time, deposition_settled, deposition_wall_seconds, stationary_stop,
         stationary_time, v_shear, glued_particles, dt, steps_per_collision;
   };
   Scalars scalars() const;

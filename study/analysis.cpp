@@ -67,7 +67,8 @@ Sample sample_of(const std::vector<double>& x) {
   s.n = x.size();
   if (s.n == 0) return s;
   s.mean = gsl_stats_mean(x.data(), 1, x.size());
-  if (s.n >= 2) s.var = gsl_stats_variance_m(x.data(), 1, x.size(), s.mean), s.dof = double(s.n - 1);
+  if (s.n >= 2)
+    s.var = gsl_stats_variance_m(x.data(), 1, x.size(), s.mean), s.dof = double(s.n - 1);
   return s;
 }
 
@@ -97,7 +98,9 @@ double quantile_sorted(const std::vector<double>& v, double q) {
   return v[lo] + u * (v[hi] - v[lo]);
 }
 
-std::string p_text(double p) { return std::isfinite(p) ? fmt::format("{:.2g}", p) : std::string("—"); }
+std::string p_text(double p) {
+  return std::isfinite(p) ? fmt::format("{:.2g}", p) : std::string("—");
+}
 
 }  // namespace
 
@@ -277,7 +280,8 @@ double field_rms_difference(const std::vector<double>& a, const std::vector<doub
   return std::sqrt(gsl_stats_tss_m(d.data(), 1, d.size(), 0.0) / static_cast<double>(d.size()));
 }
 
-// ---- The bootstrap over runs ---------------------------------------------------------------------
+// ---- The bootstrap over runs
+// ---------------------------------------------------------------------
 
 namespace {
 
@@ -323,7 +327,8 @@ BondBootstrap fit_bond_bootstrap(const std::vector<FitRun>& runs, bool fixed, do
 
   // The units: each run, or each point with all its replicas (a run without a point is its own).
   std::vector<std::string> keys;
-  for (std::size_t i : with) keys.push_back(runs[i].point.empty() ? "run " + runs[i].id : runs[i].point);
+  for (std::size_t i : with)
+    keys.push_back(runs[i].point.empty() ? "run " + runs[i].id : runs[i].point);
   const std::vector<std::vector<std::size_t>> by_point = group_by_key(keys);
   out.points = by_point.size();
   std::vector<std::vector<std::size_t>> units;
@@ -335,9 +340,10 @@ BondBootstrap fit_bond_bootstrap(const std::vector<FitRun>& runs, bool fixed, do
   out.units = units.size();
   const char* unit_name = o.unit == ResampleUnit::point ? "points" : "runs";
   if (out.units < o.min_units) {
-    out.why = fmt::format("{} independent {} with band cells, at least {} are needed for a bootstrap "
-                          "interval",
-                          out.units, unit_name, o.min_units);
+    out.why = fmt::format(
+        "{} independent {} with band cells, at least {} are needed for a bootstrap "
+        "interval",
+        out.units, unit_name, o.min_units);
     return out;
   }
 
@@ -414,7 +420,8 @@ BondBootstrap fit_bond_bootstrap(const std::vector<FitRun>& runs, bool fixed, do
   return out;
 }
 
-// ---- Replicas ------------------------------------------------------------------------------------
+// ---- Replicas
+// ------------------------------------------------------------------------------------
 
 std::string replica_point_key(const std::string& canonical) {
   std::string out;
@@ -463,7 +470,8 @@ ReplicaMean replica_mean(const std::vector<double>& values, double level) {
   return m;
 }
 
-// ---- Stationarity --------------------------------------------------------------------------------
+// ---- Stationarity
+// --------------------------------------------------------------------------------
 
 Stationarity judge_stationarity(std::optional<double> stopped, std::span<const double> t,
                                 std::span<const double> a) {
@@ -514,13 +522,17 @@ Stationarity judge_stationarity(std::optional<double> stopped, std::span<const d
   return s;
 }
 
-// ---- The collapse check --------------------------------------------------------------------------
+// ---- The collapse check
+// --------------------------------------------------------------------------
 
 std::string collapse_answer_name(CollapseAnswer a) {
   switch (a) {
-    case CollapseAnswer::collapse: return "collapse";
-    case CollapseAnswer::no_collapse: return "no collapse";
-    case CollapseAnswer::inconclusive: return "inconclusive";
+    case CollapseAnswer::collapse:
+      return "collapse";
+    case CollapseAnswer::no_collapse:
+      return "no collapse";
+    case CollapseAnswer::inconclusive:
+      return "inconclusive";
   }
   return "inconclusive";
 }
@@ -533,9 +545,9 @@ std::vector<CollapseVerdict> collapse_check(const std::vector<CollapseRun>& runs
   if (!(o.rel_tol >= 0) || !std::isfinite(o.rel_tol))
     throw std::invalid_argument(fmt::format("{}: rel_tol = {} must be >= 0", who, o.rel_tol));
   if (o.min_replicas < 2)
-    throw std::invalid_argument(fmt::format(
-        "{}: min_replicas = {}: at least 2 replicas are needed for a replica noise", who,
-        o.min_replicas));
+    throw std::invalid_argument(
+        fmt::format("{}: min_replicas = {}: at least 2 replicas are needed for a replica noise",
+                    who, o.min_replicas));
   const std::size_t n_obs = o.observables.size();
   for (const CollapseRun& r : runs) {
     if (!std::isfinite(r.bond) || !std::isfinite(r.v_shear))
@@ -567,7 +579,8 @@ std::vector<CollapseVerdict> collapse_check(const std::vector<CollapseRun>& runs
       v.v_shear = at_v.mean;
       v.pairs = pairs.size();
       std::vector<std::string> keys;
-      for (std::size_t i : members) keys.push_back(runs[i].point.empty() ? runs[i].id : runs[i].point);
+      for (std::size_t i : members)
+        keys.push_back(runs[i].point.empty() ? runs[i].id : runs[i].point);
       std::vector<std::vector<std::size_t>> points = group_by_key(keys);
       for (auto& p : points)
         for (std::size_t& k : p) k = members[k];  // indices into runs
@@ -594,7 +607,8 @@ std::vector<CollapseVerdict> collapse_check(const std::vector<CollapseRun>& runs
       std::vector<std::string> unsteady;
       auto check_steady = [&](const std::vector<std::size_t>& idx) {
         for (std::size_t i : idx)
-          if (!runs[i].stationary) unsteady.push_back(fmt::format("run {}: {}", runs[i].id, runs[i].stationarity));
+          if (!runs[i].stationary)
+            unsteady.push_back(fmt::format("run {}: {}", runs[i].id, runs[i].stationarity));
       };
       check_steady(members);
       if (nb != by_bo.size()) check_steady(by_bo[nb].members);
@@ -619,7 +633,8 @@ std::vector<CollapseVerdict> collapse_check(const std::vector<CollapseRun>& runs
           const std::vector<double> x = values_of(p);
           c.points.push_back(replica_mean(x));
           if (x.empty()) c.measured = false;
-          if (x.size() >= 2) ss_within += c.points.back().sd * c.points.back().sd * double(x.size() - 1);
+          if (x.size() >= 2)
+            ss_within += c.points.back().sd * c.points.back().sd * double(x.size() - 1);
           n_total += x.size();
           all.insert(all.end(), x.begin(), x.end());
         }
@@ -679,8 +694,9 @@ std::vector<CollapseVerdict> collapse_check(const std::vector<CollapseRun>& runs
         if (!c.measured) continue;
         for (std::size_t p = 0; p < c.points.size() && few.empty(); ++p)
           if (c.points[p].n < o.min_replicas)
-            few = fmt::format("point {} has {} run{} with a value of {}, {} are needed", v.points[p],
-                              c.points[p].n, c.points[p].n == 1 ? "" : "s", c.name, o.min_replicas);
+            few =
+                fmt::format("point {} has {} run{} with a value of {}, {} are needed", v.points[p],
+                            c.points[p].n, c.points[p].n == 1 ? "" : "s", c.name, o.min_replicas);
       }
       const CollapseObservable* differs = nullptr;
       const CollapseObservable* signal = nullptr;
@@ -689,8 +705,9 @@ std::vector<CollapseVerdict> collapse_check(const std::vector<CollapseRun>& runs
         if (c.differs_neighbour && c.differs_dry && !signal) signal = &c;
       }
       if (!unsteady.empty()) {
-        v.reason = fmt::format("not stationary: {}{}", unsteady.front(),
-                               unsteady.size() > 1 ? fmt::format(" (and {} more runs)", unsteady.size() - 1) : "");
+        v.reason = fmt::format(
+            "not stationary: {}{}", unsteady.front(),
+            unsteady.size() > 1 ? fmt::format(" (and {} more runs)", unsteady.size() - 1) : "");
       } else if (measured == 0) {
         v.reason = "no observable is measured for every point of the group";
       } else if (!few.empty()) {
@@ -700,18 +717,23 @@ std::vector<CollapseVerdict> collapse_check(const std::vector<CollapseRun>& runs
         v.reason = fmt::format("the members differ: {} F = {:.3g}, p = {} < {:.3g}", differs->name,
                                differs->within_f, p_text(differs->within_p), alpha_k);
       } else if (nb == by_bo.size()) {
-        v.reason = "no neighbouring Bo > 0 at this V: nothing shows that the observables can tell Bo apart";
+        v.reason =
+            "no neighbouring Bo > 0 at this V: nothing shows that the observables can tell Bo "
+            "apart";
       } else if (!v.has_dry) {
         v.reason = "no Bo = 0 run at this V to show that the group differs from the dry bed";
       } else if (signal) {
         v.answer = CollapseAnswer::collapse;
         std::string agree;
         for (const CollapseObservable& c : v.observables)
-          if (c.measured) agree += fmt::format("{}{} p = {}", agree.empty() ? "" : ", ", c.name, p_text(c.within_p));
+          if (c.measured)
+            agree +=
+                fmt::format("{}{} p = {}", agree.empty() ? "" : ", ", c.name, p_text(c.within_p));
         v.reason = fmt::format(
             "the members agree ({}, each ≥ {:.3g}) and {} differs from {} (p = {}) and from Bo = 0 "
             "(p = {})",
-            agree, alpha_k, signal->name, nb_text, p_text(signal->neighbour_p), p_text(signal->dry_p));
+            agree, alpha_k, signal->name, nb_text, p_text(signal->neighbour_p),
+            p_text(signal->dry_p));
       } else {
         std::string ps;
         for (const CollapseObservable& c : v.observables)
@@ -729,7 +751,8 @@ std::vector<CollapseVerdict> collapse_check(const std::vector<CollapseRun>& runs
         std::string pts;
         for (const ReplicaMean& pm : c.points)
           pts += fmt::format("{}{}", pts.empty() ? "" : ", ",
-                             pm.has_interval() ? fmt::format("{:.4g} [{:.4g}, {:.4g}] (n {})", pm.mean, pm.lo, pm.hi, pm.n)
+                             pm.has_interval() ? fmt::format("{:.4g} [{:.4g}, {:.4g}] (n {})",
+                                                             pm.mean, pm.lo, pm.hi, pm.n)
                              : pm.n == 1       ? fmt::format("{:.4g} (n 1, no interval)", pm.mean)
                                                : std::string("none"));
         numbers += fmt::format(
@@ -752,10 +775,9 @@ CollapseInputs collapse_inputs(const std::vector<CollapseSource>& sources) {
   for (const CollapseSource& s : sources) {
     if (s.t.empty()) continue;
     try {
-      const StationaryValue a =
-          stationary_value(std::vector<double>(s.t.begin(), s.t.end()),
-                           std::vector<double>(s.a_over_a0.begin(), s.a_over_a0.end()),
-                           0.75 * s.t.back());
+      const StationaryValue a = stationary_value(
+          std::vector<double>(s.t.begin(), s.t.end()),
+          std::vector<double>(s.a_over_a0.begin(), s.a_over_a0.end()), 0.75 * s.t.back());
       const Stationarity st = judge_stationarity(s.stationary_stop, s.t, s.a_over_a0);
       CollapseRun r;
       r.id = s.id;

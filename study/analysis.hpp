@@ -65,10 +65,10 @@ BondFit fit_bond_fixed(const std::vector<double>& bo_local, const std::vector<do
 // and p the fitted parameters (2 with φ0 free, 1 fixed), still percentiles of the resampled
 // Bo_c, only further out (for 12 runs and φ0 free: 0.9 % and 99.1 %). A resample without a slope
 // (fewer pairs than the fit needs, or one Bo_loc value) is degenerate: left out and counted; when
-// more than α'/2 of the resamples are degenerate there is no interval. Fewer than min_units units (default 5: with n
-// units a bootstrap has only C(2n - 1, n) distinct resamples, 35 for n = 4): no interval, and
-// `why` says so. The resampling RNG is GSL's MT19937 seeded with `seed`: the interval is
-// deterministic. A choice the paper does not make: it gives Bo_c without an interval.
+// more than α'/2 of the resamples are degenerate there is no interval. Fewer than min_units units
+// (default 5: with n units a bootstrap has only C(2n - 1, n) distinct resamples, 35 for n = 4): no
+// interval, and `why` says so. The resampling RNG is GSL's MT19937 seeded with `seed`: the interval
+// is deterministic. A choice the paper does not make: it gives Bo_c without an interval.
 struct FitRun {
   std::string id;
   std::string point;  // replica_point_key: runs of one point are resampled together by unit point
@@ -91,9 +91,9 @@ struct BondBootstrap {
   std::string why;  // why there is no interval ("" when there is one)
   std::size_t resamples = 0, no_critical = 0, degenerate = 0;
   double level = 0.95;
-  double tail = 0.025;                // the percentile of each end (expanded: smaller)
-  double bo_c_lo = 0, bo_c_hi = 0;    // percentile interval (bo_c_hi may be +∞); NaN without
-  double phi0_lo = 0, phi0_hi = 0;    // φ0 free: its percentile interval; fixed: φ0 itself
+  double tail = 0.025;              // the percentile of each end (expanded: smaller)
+  double bo_c_lo = 0, bo_c_hi = 0;  // percentile interval (bo_c_hi may be +∞); NaN without
+  double phi0_lo = 0, phi0_hi = 0;  // φ0 free: its percentile interval; fixed: φ0 itself
 };
 // Throws std::invalid_argument as fit_bond_free / fit_bond_fixed do for the pooled pairs, for runs
 // whose bo_local and phi differ in length, resamples = 0, or level outside (0, 1).
@@ -141,7 +141,8 @@ std::vector<ValueCluster> equal_bo_groups(const std::vector<double>& bond,
                                           const std::vector<double>& gamma,
                                           const std::vector<double>& rho_p, double rel_tol);
 
-// ---- Replicas ------------------------------------------------------------------------------------
+// ---- Replicas
+// ------------------------------------------------------------------------------------
 
 // The point a run belongs to: its canonical scene (study/canonical.hpp) without the seed lines
 // (simulation.seed, cell.seed). Replicas of a point differ only in their seed (the study file's
@@ -162,7 +163,8 @@ struct ReplicaMean {
 };
 ReplicaMean replica_mean(const std::vector<double>& values, double level = 0.95);
 
-// ---- Stationarity --------------------------------------------------------------------------------
+// ---- Stationarity
+// --------------------------------------------------------------------------------
 
 // Whether a run's stationary A/A0 is a plateau value. A run with a stop_when_stationary monitor
 // (results stationary_stop, /stationarity) has its answer: stopped = 1 is stationary (A/A0 and the
@@ -181,7 +183,8 @@ struct Stationarity {
 Stationarity judge_stationarity(std::optional<double> monitor_stopped, std::span<const double> t,
                                 std::span<const double> a_over_a0);
 
-// ---- The collapse check --------------------------------------------------------------------------
+// ---- The collapse check
+// --------------------------------------------------------------------------
 
 // A collapse verdict has three answers (issue 18):
 //   collapse      the equal-Bo members agree within their replica noise AND the group differs
@@ -205,7 +208,7 @@ struct CollapseRun {
 
 struct CollapseOptions {
   std::vector<std::string> observables{"A/A0", "band φ"};  // names of CollapseRun::values
-  double alpha = 0.05;        // significance level of the whole check (split over observables)
+  double alpha = 0.05;  // significance level of the whole check (split over observables)
   double rel_tol = kEqualBoTolerance;  // V and Bo grouping
   std::size_t min_replicas = 2;        // runs per point of a group
 };
@@ -220,7 +223,7 @@ struct CollapseOptions {
 // observables measured in the group (Bonferroni: any of K observables may decide).
 struct CollapseObservable {
   std::string name;
-  bool measured = false;  // every point of the group has a value
+  bool measured = false;            // every point of the group has a value
   std::vector<ReplicaMean> points;  // per point of the group, in CollapseVerdict::points order
   double within_sd = 0, within_dof = 0, within_f = 0, within_p = 0;
   double group_mean = 0;
@@ -235,8 +238,8 @@ struct CollapseObservable {
 // Runs at the same V (rel_tol) and Bo (rel_tol; cluster_values) whose runs hold at least two
 // different (γ, ρp) pairs form a group and get a verdict; replicas alone (one pair) are not a
 // group, and Bo = 0 gets no verdict (γ = 0 at any ρp is the same dry material: it collapses
-// trivially). The neighbouring Bo is the nearest other Bo > 0 at this V (the lower on a tie); Bo = 0
-// is the runs at exactly 0. The answer, in this order:
+// trivially). The neighbouring Bo is the nearest other Bo > 0 at this V (the lower on a tie); Bo =
+// 0 is the runs at exactly 0. The answer, in this order:
 //   inconclusive  a run of the group, its neighbour or Bo = 0 is not stationary;
 //   inconclusive  no observable is measured for every point of the group;
 //   inconclusive  a point of the group has fewer than min_replicas runs with a value;

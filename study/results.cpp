@@ -125,7 +125,8 @@ BandBulk read_band_bulk(const std::string& file, int k) {
   geo.wall_hi = g.y0 + g.ny * g.dy - depth;
   const RunRecord::Table series = *rec.series();
   std::vector<double> t;
-  for (std::size_t i = 0; series.cols > 0 && i + series.cols <= series.rows.size(); i += series.cols)
+  for (std::size_t i = 0; series.cols > 0 && i + series.cols <= series.rows.size();
+       i += series.cols)
     t.push_back(series.rows[i]);
   try {
     b.z_surf = window_surface(surface->strip_y, surface->z_surf, t, rec.field_attribute(k, "t0"),

@@ -203,7 +203,8 @@ std::vector<std::uint8_t> geometric_bulk_cells(const FieldGrid& g, const BulkGeo
   // Every bound inclusive to rounding (1e-9 d_mean), so that a centre exactly on one counts.
   const double d = b.d_mean, eps = 1e-9 * d;
   const double z_lo = b.floor_top + b.above_floor_dp * d - eps;  // NaN floor: no cell passes
-  const double y_lo = b.wall_lo + b.from_wall_dp * d - eps, y_hi = b.wall_hi - b.from_wall_dp * d + eps;
+  const double y_lo = b.wall_lo + b.from_wall_dp * d - eps,
+               y_hi = b.wall_hi - b.from_wall_dp * d + eps;
   for (std::size_t j = 0; j < ny; ++j) {
     const double yc = g.y0 + (static_cast<double>(j) + 0.5) * g.dy;
     if (!(yc >= y_lo && yc <= y_hi)) continue;
@@ -217,8 +218,9 @@ std::vector<std::uint8_t> geometric_bulk_cells(const FieldGrid& g, const BulkGeo
 }
 
 std::vector<double> window_surface(const std::vector<double>& strip_y,
-                                   const std::vector<double>& profiles, const std::vector<double>& t,
-                                   double t0, double t1, const FieldGrid& g) {
+                                   const std::vector<double>& profiles,
+                                   const std::vector<double>& t, double t0, double t1,
+                                   const FieldGrid& g) {
   check_grid(g, "window_surface");
   const std::size_t ns = strip_y.size();
   if (ns < 1 || profiles.size() != ns * t.size())
@@ -262,7 +264,9 @@ std::vector<double> window_surface(const std::vector<double>& strip_y,
       const double u = (y - strip_y[lo]) / (strip_y[hi] - strip_y[lo]);
       // On a strip centre (to rounding): that strip alone; between two: NaN at either end
       // gives NaN.
-      out[j] = u < 1e-9 ? strip[lo] : u > 1 - 1e-9 ? strip[hi] : (1 - u) * strip[lo] + u * strip[hi];
+      out[j] = u < 1e-9       ? strip[lo]
+               : u > 1 - 1e-9 ? strip[hi]
+                              : (1 - u) * strip[lo] + u * strip[hi];
     }
   }
   return out;

@@ -136,8 +136,9 @@ BulkGeometry scene_bulk_geometry(const Scene& scene, double d_mean);
 // end) because the fields themselves are window averages. Throws std::invalid_argument for a bad
 // grid, fewer than 1 strip, strip_y not increasing or profiles.size() != samples x strips.
 std::vector<double> window_surface(const std::vector<double>& strip_y,
-                                   const std::vector<double>& profiles, const std::vector<double>& t,
-                                   double t0, double t1, const FieldGrid& g);
+                                   const std::vector<double>& profiles,
+                                   const std::vector<double>& t, double t0, double t1,
+                                   const FieldGrid& g);
 
 // The old, φ-based bulk (kept as an option; the defaults use geometric_bulk_cells): 1 where φ of
 // the cell and of the cells directly above and below it are all at least `fraction` of the median

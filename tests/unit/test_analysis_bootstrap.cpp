@@ -85,8 +85,9 @@ constexpr int kTrials = 200;
 TEST(AnalysisBootstrap, PercentileIntervalCoversTheTrueBoCAbout95Percent) {
   const Coverage free = coverage(false, kTrials);
   const Coverage plain = coverage(false, kTrials, false);
-  std::printf("bootstrap coverage, φ0 free: %.3f (plain percentile %.3f, cell-level interval %.3f)\n",
-              free.bootstrap, plain.bootstrap, free.cell_level);
+  std::printf(
+      "bootstrap coverage, φ0 free: %.3f (plain percentile %.3f, cell-level interval %.3f)\n",
+      free.bootstrap, plain.bootstrap, free.cell_level);
   EXPECT_GE(free.bootstrap, plain.bootstrap);  // the expansion only widens
   EXPECT_GE(free.bootstrap, 0.88);
   EXPECT_LE(free.bootstrap, 0.99);
@@ -104,7 +105,8 @@ TEST(AnalysisBootstrap, PointEstimateIsThePooledFitAndTheIntervalIsSeeded) {
   const std::vector<FitRun> runs = study(rng.get(), 8, 10, 80, 0.005, 0.005);
   std::vector<double> bo, phi;
   for (const FitRun& r : runs)
-    bo.insert(bo.end(), r.bo_local.begin(), r.bo_local.end()), phi.insert(phi.end(), r.phi.begin(), r.phi.end());
+    bo.insert(bo.end(), r.bo_local.begin(), r.bo_local.end()),
+        phi.insert(phi.end(), r.phi.begin(), r.phi.end());
   const BondFit pooled = fit_bond_free(bo, phi);
   const BondBootstrap a = fit_bond_bootstrap(runs, false);
   EXPECT_EQ(a.fit.bo_c, pooled.bo_c);  // the same least squares on the same pairs
@@ -146,7 +148,9 @@ TEST(AnalysisBootstrap, ResamplingByPointKeepsReplicasTogether) {
   EXPECT_EQ(p.units, 3u);
   EXPECT_FALSE(p.has_interval);
   EXPECT_TRUE(std::isnan(p.bo_c_lo));
-  EXPECT_NE(p.why.find("3 independent points with band cells, at least 5 are needed"), std::string::npos) << p.why;
+  EXPECT_NE(p.why.find("3 independent points with band cells, at least 5 are needed"),
+            std::string::npos)
+      << p.why;
   const BondBootstrap r = fit_bond_bootstrap(runs, false);
   EXPECT_EQ(r.units, 6u);
   EXPECT_TRUE(r.has_interval) << r.why;
@@ -159,7 +163,9 @@ TEST(AnalysisBootstrap, RunsWithoutCellsDoNotCountAndTooFewRunsHaveNoInterval) {
   const BondBootstrap b = fit_bond_bootstrap(runs, true);
   EXPECT_EQ(b.runs, 4u);
   EXPECT_FALSE(b.has_interval);
-  EXPECT_NE(b.why.find("4 independent runs with band cells, at least 5 are needed"), std::string::npos) << b.why;
+  EXPECT_NE(b.why.find("4 independent runs with band cells, at least 5 are needed"),
+            std::string::npos)
+      << b.why;
   EXPECT_GT(b.fit.bo_c, 0);  // the pooled fit is still given
 }
 
@@ -182,7 +188,8 @@ TEST(AnalysisBootstrap, DataThatDoNotBoundBoCGiveAnOpenInterval) {
   const BondBootstrap b = fit_bond_bootstrap(runs, false);
   EXPECT_NEAR(b.fit.slope, -0.6 / 2000 - 0.44 * 3 / (2117.5 * 3 + 6 * 2), 1e-12);
   ASSERT_TRUE(b.has_interval) << b.why;
-  std::printf("open interval: %zu of %zu resamples without a critical Bo\n", b.no_critical, b.resamples);
+  std::printf("open interval: %zu of %zu resamples without a critical Bo\n", b.no_critical,
+              b.resamples);
   EXPECT_GT(b.no_critical, b.resamples / 40) << "more than 2.5 % without a critical Bo";
   EXPECT_TRUE(std::isinf(b.bo_c_hi));
   EXPECT_TRUE(std::isfinite(b.bo_c_lo));
@@ -203,9 +210,15 @@ TEST(AnalysisBootstrap, BadInputThrows) {
 // ----- replicas -----
 
 TEST(AnalysisReplicas, PointKeyIgnoresOnlyTheSeeds) {
-  const std::string a = "wetdem canonical 2\nsimulation.seed = 1\ncell.seed = 1\nmaterial.beads.surface_tension = 0.16\n";
-  const std::string b = "wetdem canonical 2\nsimulation.seed = 2\ncell.seed = 2\nmaterial.beads.surface_tension = 0.16\n";
-  const std::string c = "wetdem canonical 2\nsimulation.seed = 1\ncell.seed = 1\nmaterial.beads.surface_tension = 0.08\n";
+  const std::string a =
+      "wetdem canonical 2\nsimulation.seed = 1\ncell.seed = 1\nmaterial.beads.surface_tension = "
+      "0.16\n";
+  const std::string b =
+      "wetdem canonical 2\nsimulation.seed = 2\ncell.seed = 2\nmaterial.beads.surface_tension = "
+      "0.16\n";
+  const std::string c =
+      "wetdem canonical 2\nsimulation.seed = 1\ncell.seed = 1\nmaterial.beads.surface_tension = "
+      "0.08\n";
   EXPECT_EQ(replica_point_key(a), replica_point_key(b));
   EXPECT_NE(replica_point_key(a), replica_point_key(c));
   EXPECT_EQ(replica_point_key(a), "wetdem canonical 2\nmaterial.beads.surface_tension = 0.16\n");

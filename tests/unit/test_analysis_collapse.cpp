@@ -96,7 +96,8 @@ TEST(AnalysisCollapse, ClearCollapse) {
   EXPECT_LT(a.neighbour_p, 1e-4);
   EXPECT_LT(a.dry_p, 1e-4);
   EXPECT_TRUE(a.differs_neighbour && a.differs_dry && !a.differs_within);
-  EXPECT_NE(c.explanation.find(": collapse (the members agree"), std::string::npos) << c.explanation;
+  EXPECT_NE(c.explanation.find(": collapse (the members agree"), std::string::npos)
+      << c.explanation;
   EXPECT_NE(c.reason.find("the members agree"), std::string::npos) << c.reason;
 }
 
@@ -178,8 +179,8 @@ TEST(AnalysisCollapse, PureNoiseIsInconclusive) {
     auto r = make_rng(1000 + s);
     ++answers[static_cast<int>(collapse_check(noise(r.get()))[0].answer)];
   }
-  std::printf("pure noise over 400 seeds: %d collapse, %d no collapse, %d inconclusive\n", answers[0],
-              answers[1], answers[2]);
+  std::printf("pure noise over 400 seeds: %d collapse, %d no collapse, %d inconclusive\n",
+              answers[0], answers[1], answers[2]);
   EXPECT_LE(answers[0], 400 * 0.02);  // collapse: rare
   EXPECT_LE(answers[1], 400 * 0.09);  // no collapse: about 5 %, + 3σ of 400 trials (3.3 %)
   EXPECT_GE(answers[2], 400 * 0.89);
@@ -193,7 +194,8 @@ TEST(AnalysisCollapse, InconclusiveReasons) {
   std::vector<CollapseVerdict> v = collapse_check(runs);
   ASSERT_EQ(v.size(), 1u);
   EXPECT_EQ(v[0].answer, CollapseAnswer::inconclusive);
-  EXPECT_NE(v[0].reason.find("not stationary: run wet2000/1: not stationary: still rising"), std::string::npos)
+  EXPECT_NE(v[0].reason.find("not stationary: run wet2000/1: not stationary: still rising"),
+            std::string::npos)
       << v[0].reason;
   runs = paper_like(1.06, 0.54);
   runs[0].stationary = false;
@@ -204,8 +206,10 @@ TEST(AnalysisCollapse, InconclusiveReasons) {
   runs.erase(runs.end() - 2, runs.end());
   v = collapse_check(runs);
   EXPECT_EQ(v[0].answer, CollapseAnswer::inconclusive);
-  EXPECT_NE(v[0].reason.find("too few replicas: point (γ 0.068, ρp 850) has 1 run with a value of A/A0, 2 are needed"),
-            std::string::npos)
+  EXPECT_NE(
+      v[0].reason.find(
+          "too few replicas: point (γ 0.068, ρp 850) has 1 run with a value of A/A0, 2 are needed"),
+      std::string::npos)
       << v[0].reason;
   // No dry run at this V.
   runs = paper_like(1.06, 0.54);
@@ -261,14 +265,17 @@ TEST(AnalysisCollapse, BadInputThrows) {
             std::string::npos);
   runs = paper_like(1.06, 0.54);
   runs[2].values.pop_back();
-  EXPECT_NE(invalid_argument_message([&] { collapse_check(runs); }).find("1 values for 2 observables"),
-            std::string::npos);
+  EXPECT_NE(
+      invalid_argument_message([&] { collapse_check(runs); }).find("1 values for 2 observables"),
+      std::string::npos);
   CollapseOptions o;
   o.alpha = 0;
-  EXPECT_NE(invalid_argument_message([&] { collapse_check({}, o); }).find("alpha = 0"), std::string::npos);
+  EXPECT_NE(invalid_argument_message([&] { collapse_check({}, o); }).find("alpha = 0"),
+            std::string::npos);
   o = CollapseOptions{};
   o.min_replicas = 1;
-  EXPECT_NE(invalid_argument_message([&] { collapse_check({}, o); }).find("min_replicas = 1"), std::string::npos);
+  EXPECT_NE(invalid_argument_message([&] { collapse_check({}, o); }).find("min_replicas = 1"),
+            std::string::npos);
 }
 
 // ----- stationarity -----
@@ -300,7 +307,8 @@ TEST(AnalysisStationarity, DriftOfTheLastQuarter) {
   // 0.02/s over the quarter's 2.5 s: +0.05; the fit to block means of this seed gives 0.0495.
   EXPECT_NE(r.why.find("not stationary: A/A0 drifts by +0.049"), std::string::npos) << r.why;
   // Too few samples in the last quarter to judge (9 < 10): not stationary, and why.
-  const std::vector<double> ts{0, 1, 2, 3, 4, 5, 6, 7, 8, 9, 10, 11, 12, 13, 14, 15, 16, 17, 18, 19, 20, 21, 22, 23, 24, 25, 26, 27, 28, 29, 30, 31, 32};
+  const std::vector<double> ts{0,  1,  2,  3,  4,  5,  6,  7,  8,  9,  10, 11, 12, 13, 14, 15, 16,
+                               17, 18, 19, 20, 21, 22, 23, 24, 25, 26, 27, 28, 29, 30, 31, 32};
   const std::vector<double> as(ts.size(), 1.0);
   const Stationarity few = judge_stationarity(std::nullopt, ts, as);  // t >= 24: 9 samples
   EXPECT_FALSE(few.stationary);
@@ -313,12 +321,15 @@ TEST(AnalysisStationarity, DriftOfTheLastQuarter) {
 TEST(AnalysisCollapse, InputsFromRecordedSeries) {
   // Series t = 0..7 s: the last quarter is t >= 5.25, samples 6 and 7 (too few to judge: not
   // stationary without a monitor; stationary with its stop).
-  const std::vector<double> t{0, 1, 2, 3, 4, 5, 6, 7}, a{1, 1, 1, 1, 1, 1, 1.02, 1.04}, bad_t{0, 2, 1};
+  const std::vector<double> t{0, 1, 2, 3, 4, 5, 6, 7}, a{1, 1, 1, 1, 1, 1, 1.02, 1.04},
+      bad_t{0, 2, 1};
   std::vector<CollapseSource> sources(4);
   sources[0] = {"a", "pa", 10, 0.16, 2000, 0.016, t, a, std::nullopt, 0.55};
   sources[1] = {"b", "pb", 10, 0.07, 875, 0.016, t, a, 1.0, nan};
   sources[2] = {"c", "pc", 10, 0.07, 875, 0.016, {}, {}, std::nullopt, 0.5};  // no series: left out
-  sources[3] = {"d", "pd", 10, 0.07, 875, 0.016, bad_t, std::span<const double>(a).first(3), std::nullopt, 0.5};
+  sources[3] = {"d",          "pd",  10,    0.07,
+                875,          0.016, bad_t, std::span<const double>(a).first(3),
+                std::nullopt, 0.5};
   const CollapseInputs in = collapse_inputs(sources);
   ASSERT_EQ(in.runs.size(), 2u);
   EXPECT_EQ(in.runs[0].id, "a");
@@ -331,7 +342,8 @@ TEST(AnalysisCollapse, InputsFromRecordedSeries) {
   EXPECT_TRUE(in.runs[1].stationary);
   EXPECT_TRUE(std::isnan(in.runs[1].values[1]));
   ASSERT_EQ(in.left_out.size(), 1u);
-  EXPECT_NE(in.left_out[0].find("run d: stationary_value: t decreases"), std::string::npos) << in.left_out[0];
+  EXPECT_NE(in.left_out[0].find("run d: stationary_value: t decreases"), std::string::npos)
+      << in.left_out[0];
 }
 
 }  // namespace

@@ -109,7 +109,8 @@ TEST_F(BandBulkTest, AnOldRunFileHasItsMaskRecomputed) {
   EXPECT_TRUE(std::isnan(b.z_surf[5]));
   ASSERT_EQ(b.bulk.size(), std::size_t(ny * nz));
   for (int k = 0; k < nz; ++k)
-    for (int j = 0; j < ny; ++j) EXPECT_EQ(b.bulk[k * ny + j], expected_bulk(k, j)) << "k " << k << " j " << j;
+    for (int j = 0; j < ny; ++j)
+      EXPECT_EQ(b.bulk[k * ny + j], expected_bulk(k, j)) << "k " << k << " j " << j;
   // The bulk band cells: (2, 3), (2, 4), (3, 3); every band cell: the 24 of columns 1, 3 and 4.
   EXPECT_EQ(b.cells(), (std::vector<std::size_t>{2 * ny + 3, 2 * ny + 4, 3 * ny + 3}));
   EXPECT_EQ(b.cells(BandSelection::all_band).size(), 24u);
@@ -173,7 +174,8 @@ TEST_F(BandBulkTest, ANewRunFileHasItsMaskReadBack) {
   EXPECT_EQ(r.at("band_bulk_cells"), 2);
   EXPECT_NEAR(r.at("band_phi"), 0.45, 1e-15);
   EXPECT_EQ(r.at("band_bo_local"), 8);  // the median of 7 and 9
-  EXPECT_EQ(RunRecord::open(file).field_string_attributes(0).at("band_pairs_cells"), kBandPairsGeometric);
+  EXPECT_EQ(RunRecord::open(file).field_string_attributes(0).at("band_pairs_cells"),
+            kBandPairsGeometric);
 }
 
 }  // namespace

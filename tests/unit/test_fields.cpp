@@ -405,10 +405,10 @@ TEST(WindowSurface, AverageOverTheWindowAndInterpolateAtColumns) {
   wetdem::FieldGrid g;
   g.ny = 6, g.nz = 2, g.dy = g.dz = 1e-3, g.lx = 1e-2;
   const std::vector<double> y{1e-3, 3e-3, 5e-3}, t{0, 1, 2, 3};
-  const std::vector<double> prof{0, 0, 0,                       // t = 0: outside
-                                 3e-3, 5e-3, 10e-3,             // t = 1
-                                 5e-3, 7e-3, std::nan(""),      // t = 2
-                                 99e-3, 99e-3, 99e-3};          // t = 3: outside
+  const std::vector<double> prof{0,     0,     0,             // t = 0: outside
+                                 3e-3,  5e-3,  10e-3,         // t = 1
+                                 5e-3,  7e-3,  std::nan(""),  // t = 2
+                                 99e-3, 99e-3, 99e-3};        // t = 3: outside
   const auto z = wetdem::window_surface(y, prof, t, 1, 2, g);
   const std::vector<double> expect{4e-3, 4.5e-3, 5.5e-3, 7e-3, 9e-3, 10e-3};
   ASSERT_EQ(z.size(), 6u);

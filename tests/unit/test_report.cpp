@@ -36,7 +36,8 @@ struct FakeRun {
   double slope;               // A/A0 = 1 + slope t
   std::vector<double> pairs;  // (bo_local, phi) of the band cells
   bool settled = true;        // deposition at rest before max_duration
-  std::string canonical = {};  // its canonical scene ("": its id); replicas share one up to the seed lines
+  std::string canonical =
+      {};  // its canonical scene ("": its id); replicas share one up to the seed lines
 };
 
 // A study directory with these runs, all done, each with a series and a 3 x 2 field window.
@@ -154,12 +155,15 @@ TEST(Report, PointMeansOverReplicasAndThreeAnswerVerdicts) {
   // runs of the two wet materials at Bo 8.564.
   std::vector<FakeRun> runs;
   for (int k = 0; k < 3; ++k) {
-    FakeRun f{fmt::format("dry{:013d}", k), 0, 0, 2000, 0.016, 0.001 * k, {0, 0.60, 0, 0.61, 0, 0.59}};
+    FakeRun f{fmt::format("dry{:013d}", k), 0, 0, 2000, 0.016, 0.001 * k,
+              {0, 0.60, 0, 0.61, 0, 0.59}};
     f.canonical = fmt::format("x = 1\nsimulation.seed = {0}\ncell.seed = {0}\n", k);
     runs.push_back(f);
   }
-  runs.push_back({"wet2000000000000", 8.564, 0.08, 2000, 0.016, 0.02, {8, 0.55, 9, 0.54, 10, 0.53}});
-  runs.push_back({"wet0850000000000", 8.564, 0.034, 850, 0.016, 0.021, {8, 0.56, 9, 0.54, 11, 0.52}});
+  runs.push_back(
+      {"wet2000000000000", 8.564, 0.08, 2000, 0.016, 0.02, {8, 0.55, 9, 0.54, 10, 0.53}});
+  runs.push_back(
+      {"wet0850000000000", 8.564, 0.034, 850, 0.016, 0.021, {8, 0.56, 9, 0.54, 11, 0.52}});
   const StudyDir d(runs);
   d.report();
   const std::string h = d.html();

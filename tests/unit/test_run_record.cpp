@@ -82,8 +82,8 @@ TEST_F(RunRecordTest, WhatIsWrittenReadsBackUnderTheDocumentedNames) {
                         "/fields/1/band", "/fields/1/samples", "/fields/1/pressure", "/fields/1/bo_local",
                         "/fields/1/sigma_xx", "/fields/1/sigma_xy", "/fields/1/sigma_xz", "/fields/1/sigma_yy",
                         "/fields/1/sigma_yz", "/fields/1/sigma_zz", "/fields/1/bulk", "/fields/1/z_surf",
-                        "/fields/1/band_pairs", "/fields/1/y",
-                        "/fields/1/z", "/snapshots/0/position", "/snapshots/0/velocity", "/snapshots/0/radius",
+                        "/fields/1/band_pairs", "/fields/1/y", "/fields/1/z", "/snapshots/0/position",
+                        "/snapshots/0/velocity", "/snapshots/0/radius",
                         "/snapshots/0/id", "/snapshots/0/fixed", "/trace/42"})
     EXPECT_TRUE(r.has(d)) << d;
   EXPECT_EQ(r.datasets().size(), 31u + 20u);  // and nothing else: window 0 has the same 20 tables
