@@ -292,10 +292,11 @@ int results(const StudyOptions& o) {
     if (!o.study.empty() && study != o.study) continue;
     for (const CatalogueRun& r : cat.runs(study)) {
       Row row{study, r, cat.results(r.id)};
-      // Results recorded before issue 18 (band_cells without band_phi_all) hold band_phi and
-      // band_bo_local over every band cell: read them again from the run file, as the report does
-      // (study/results.hpp read_band_bulk recomputes the bulk), when it can be read.
-      if (r.status == "done" && row.res.count("band_cells") && !row.res.count("band_phi_all")) {
+      // Results recorded before issue 18 (band_cells without band_phi_all or band_bulk_cells)
+      // hold band_phi and band_bo_local over every band cell: read them again from the run file,
+      // as the report does (study/results.hpp read_band_bulk recomputes the bulk), when it can be.
+      if (r.status == "done" && row.res.count("band_cells") && !row.res.count("band_phi_all") &&
+          !row.res.count("band_bulk_cells")) {
         try {
           row.res = read_run_results(StudyDir(o.dir).run(r.id).run_file().string());
         } catch (const std::exception&) {
