@@ -32,6 +32,15 @@ struct CellLayout {
 // until the inserted volume reaches packing_efficiency Lx Ly H.
 CellLayout build_cell(const CellSpec& spec);
 
+// The depth of each glued layer, m: rough walls lay one layer of glued grains of diameter at most
+// diameter_max on the floor and on each side wall, each grain in a slot of that depth, so the
+// layer's inner face lies diameter_max from its wall (no glued grain reaches beyond it); flat walls
+// have none (0). The bed is inserted inside these faces, and the band's bulk
+// (engine/observers/fields.hpp) keeps clear of them.
+inline double glued_layer_depth(const CellSpec& spec) {
+  return spec.rough_walls ? spec.diameter_max : 0.0;
+}
+
 class System;
 class StateArchive;
 

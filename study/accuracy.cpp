@@ -271,17 +271,12 @@ AccuracyMetrics read_accuracy_metrics(const std::string& run_file) {
     m.value["band_centre_dp"] = (b.centre - 0.5 * c.size_dp[1] * d_p) / d_p;  // from the split
     m.value["band_width_dp"] = b.width / d_p;
   }
-  // Bo_c from the pairs the run stored, when they are the study's (band and bulk cells, the
-  // filter the report's fit uses: run files older than it have other pairs and get none). A dry
-  // run has Bo_loc = 0 everywhere: no Bo_c to fit.
+  // Bo_c from the pairs the report's fit uses (study/results.hpp band_fit_pairs: the band's bulk
+  // by geometry). A dry run has Bo_loc = 0 everywhere: no Bo_c to fit.
   const bool wet = std::any_of(scene.materials.begin(), scene.materials.end(),
                                [](const Material& mat) { return mat.surface_tension > 0; });
-  if (wet && last >= 0 && rec.has_field(last, "band_pairs")) {
-    const auto attrs = rec.field_string_attributes(last);
-    const auto filter = attrs.find("band_pairs_cells");
-    if (filter != attrs.end() && filter->second == "band and bulk")
-      m.value["bo_c"] = run_bond_c(rec.field(last, "band_pairs"));
-  }
+  if (wet && last >= 0)
+    m.value["bo_c"] = run_bond_c(band_fit_pairs(run_file, last, read_band_bulk(run_file, last)));
   m.deposition_seconds = rec.scalars().deposition_wall_seconds.value_or(0);  // 0: not a cell
   return m;
 }
