@@ -20,18 +20,15 @@
 #include <vector>
 
 #include "study/analysis.hpp"
+#include "tests/support/rng.hpp"
 
 namespace wetdem {
 namespace {
 
 constexpr double nan = std::numeric_limits<double>::quiet_NaN();
 
-using Rng = std::unique_ptr<gsl_rng, decltype(&gsl_rng_free)>;
-Rng make_rng(unsigned long seed) {
-  Rng r(gsl_rng_alloc(gsl_rng_mt19937), &gsl_rng_free);
-  gsl_rng_set(r.get(), seed);
-  return r;
-}
+using test::make_rng;
+using test::Rng;
 
 // 200 equally spaced Bo_loc in [0, 40] (the range of a shear band's Bo_loc well below Bo_c).
 std::vector<double> bo_grid(std::size_t n = 200, double hi = 40) {

@@ -15,18 +15,15 @@
 #include <vector>
 
 #include "study/analysis.hpp"
+#include "tests/support/rng.hpp"
 
 namespace wetdem {
 namespace {
 
 constexpr double nan = std::numeric_limits<double>::quiet_NaN();
 
-using Rng = std::unique_ptr<gsl_rng, decltype(&gsl_rng_free)>;
-Rng make_rng(unsigned long seed) {
-  Rng r(gsl_rng_alloc(gsl_rng_mt19937), &gsl_rng_free);
-  gsl_rng_set(r.get(), seed);
-  return r;
-}
+using test::make_rng;
+using test::Rng;
 
 // A synthetic study at one V: `runs` runs whose band cells centre on Bo_loc spread evenly over
 // [5, 60] (each run's cells within ±5 of its centre, as the bulk band cells of one γ), φ =

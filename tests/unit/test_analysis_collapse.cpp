@@ -19,18 +19,15 @@
 #include <vector>
 
 #include "study/analysis.hpp"
+#include "tests/support/rng.hpp"
 
 namespace wetdem {
 namespace {
 
 constexpr double nan = std::numeric_limits<double>::quiet_NaN();
 
-using Rng = std::unique_ptr<gsl_rng, decltype(&gsl_rng_free)>;
-Rng make_rng(unsigned long seed) {
-  Rng r(gsl_rng_alloc(gsl_rng_mt19937), &gsl_rng_free);
-  gsl_rng_set(r.get(), seed);
-  return r;
-}
+using test::make_rng;
+using test::Rng;
 
 std::string invalid_argument_message(const std::function<void()>& f) {
   try {
