@@ -282,17 +282,13 @@ AccuracyMetrics read_accuracy_metrics(const std::string& run_file) {
 }
 
 MetricStat metric_stat(const std::vector<double>& values) {
+  // The replica statistics of the study's analysis (study/analysis.hpp): finite values only, NaN
+  // sd below two of them.
+  const ReplicaMean r = replica_mean(values);
   MetricStat s;
-  double sum = 0;
-  for (double x : values)
-    if (std::isfinite(x)) sum += x, ++s.n;
-  if (s.n == 0) return s;
-  s.mean = sum / s.n;
-  if (s.n < 2) return s;
-  double ss = 0;
-  for (double x : values)
-    if (std::isfinite(x)) ss += (x - s.mean) * (x - s.mean);
-  s.sd = std::sqrt(ss / (s.n - 1));
+  s.n = static_cast<int>(r.n);
+  s.mean = r.mean;
+  s.sd = r.sd;
   return s;
 }
 

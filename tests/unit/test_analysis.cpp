@@ -20,6 +20,7 @@
 #include <vector>
 
 #include "study/analysis.hpp"
+#include "tests/support/errors.hpp"
 #include "tests/support/rng.hpp"
 
 namespace wetdem {
@@ -47,15 +48,7 @@ std::vector<double> eq9(const std::vector<double>& bo, double phi0, double bo_c,
   return phi;
 }
 
-// The message of the std::invalid_argument `f` throws ("" if it throws nothing).
-std::string invalid_argument_message(const std::function<void()>& f) {
-  try {
-    f();
-  } catch (const std::invalid_argument& e) {
-    return e.what();
-  }
-  return "";
-}
+using test::invalid_argument_message;
 
 // Coverage of the 95 % Bo_c interval over `trials` seeds, the ratio of the empirical sd of
 // Bo_c to the mean reported se, and the mean Bo_c with its standard error.

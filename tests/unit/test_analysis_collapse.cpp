@@ -19,6 +19,7 @@
 #include <vector>
 
 #include "study/analysis.hpp"
+#include "tests/support/errors.hpp"
 #include "tests/support/rng.hpp"
 
 namespace wetdem {
@@ -29,14 +30,7 @@ constexpr double nan = std::numeric_limits<double>::quiet_NaN();
 using test::make_rng;
 using test::Rng;
 
-std::string invalid_argument_message(const std::function<void()>& f) {
-  try {
-    f();
-  } catch (const std::invalid_argument& e) {
-    return e.what();
-  }
-  return "";
-}
+using test::invalid_argument_message;
 
 // The replicas of one point: one run per value of a (A/A0) and phi (band φ).
 void add_point(std::vector<CollapseRun>& runs, const std::string& name, double bond, double gamma,
