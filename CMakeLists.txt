@@ -48,25 +48,26 @@ add_library(wetdem_warnings INTERFACE)
 target_compile_options(wetdem_warnings INTERFACE -Wall -Wextra -Wpedantic
   $<$<BOOL:${WETDEM_WERROR}>:-Werror>)
 
-# Version and git commit, recorded in every run file.
-execute_process(COMMAND git rev-parse --short=12 HEAD WORKING_DIRECTORY ${CMAKE_SOURCE_DIR}
-  OUTPUT_VARIABLE WETDEM_GIT_COMMIT OUTPUT_STRIP_TRAILING_WHITESPACE ERROR_QUIET)
-execute_process(COMMAND git status --porcelain --untracked-files=no WORKING_DIRECTORY ${CMAKE_SOURCE_DIR}
-  OUTPUT_VARIABLE WETDEM_GIT_DIRTY OUTPUT_STRIP_TRAILING_WHITESPACE ERROR_QUIET)
-if(NOT WETDEM_GIT_COMMIT)
-  set(WETDEM_GIT_COMMIT "unknown")
-elseif(WETDEM_GIT_DIRTY)
-  set(WETDEM_GIT_COMMIT "${WETDEM_GIT_COMMIT}-dirty")
-endif()
+# Version and git commit, recorded in every run file. The commit is taken at build time, not at
+# configure time, so a binary built after a commit records that commit.
 configure_file(engine/version.hpp.in ${CMAKE_BINARY_DIR}/generated/wetdem/version.hpp @ONLY)
+set(WETDEM_GIT_COMMIT_CPP ${CMAKE_BINARY_DIR}/generated/git_commit.cpp)
+add_custom_target(wetdem_git_commit ALL
+  COMMAND ${CMAKE_COMMAND} -DSRC=${CMAKE_SOURCE_DIR} -DOUT=${WETDEM_GIT_COMMIT_CPP}
+          -P ${CMAKE_SOURCE_DIR}/cmake/git_commit.cmake
+  BYPRODUCTS ${WETDEM_GIT_COMMIT_CPP}
+  COMMENT "git commit of the build"
+  VERBATIM)
 
 # General helpers that depend on nothing of ours (common/README.md).
 add_library(wetdem_common STATIC
   common/utc.cpp
   common/host.cpp
   common/atomic_file.cpp
+  ${WETDEM_GIT_COMMIT_CPP}
 )
-target_include_directories(wetdem_common PUBLIC ${CMAKE_SOURCE_DIR})
+add_dependencies(wetdem_common wetdem_git_commit)
+target_include_directories(wetdem_common PUBLIC ${CMAKE_SOURCE_DIR} ${CMAKE_BINARY_DIR}/generated)
 target_link_libraries(wetdem_common PUBLIC fmt::fmt PRIVATE wetdem_warnings)
 
 add_library(wetdem_engine STATIC
