@@ -370,7 +370,8 @@ int results(const StudyOptions& o) {
     std::cout.flush();
     return kExitOk;
   }
-  std::string header = "study,id,bond,gamma,rho_p,v_shear,damping_an,seed,replica,status";
+  // git_commit and host: the binary and the machine of the run's last attempt (the catalogue's).
+  std::string header = "study,id,bond,gamma,rho_p,v_shear,damping_an,seed,replica,status,git_commit,host";
   for (const auto& k : scene_keys) header += "," + csv_field(k);
   for (const auto& k : keys) header += "," + k;
   std::cout << header << '\n';
@@ -378,7 +379,8 @@ int results(const StudyOptions& o) {
     const CatalogueRun& r = row.run;
     std::cout << row.study << ',' << r.id << ',' << csv_number(r.bond) << ',' << csv_number(r.gamma) << ','
               << csv_number(r.rho_p) << ',' << csv_number(r.v_shear) << ',' << csv_number(r.damping_an) << ','
-              << r.seed << ',' << r.replica << ',' << r.status;
+              << r.seed << ',' << r.replica << ',' << r.status << ',' << csv_field(r.git_commit) << ','
+              << csv_field(r.host);
     for (const auto& k : scene_keys) {
       const auto it = r.scene.find(k);
       std::cout << ',' << (it == r.scene.end() ? std::string() : csv_field(it->second));

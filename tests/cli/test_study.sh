@@ -79,8 +79,8 @@ EOF
   ok "plan: a column per swept scene key, the cost" || bad "plan with scene axes: $(cat "$T/axes_plan.txt")"
 "$WETDEM" study submit "$T/axes.toml" --backend slurm --dir "$T/axes" --dry-run >/dev/null 2>&1 || bad "registering the axes study"
 "$WETDEM" study results "$T/axes" >"$T/axes.csv"
-head -1 "$T/axes.csv" | grep -q "^study,id,bond,gamma,rho_p,v_shear,damping_an,seed,replica,status,cell.size_dp,cell.fill_height_dp,cell.walls" &&
-  [ "$(grep -c ',pending,"\[10, 16, 12\]",6,rough' "$T/axes.csv")" -eq 2 ] &&
+head -1 "$T/axes.csv" | grep -q "^study,id,bond,gamma,rho_p,v_shear,damping_an,seed,replica,status,git_commit,host,cell.size_dp,cell.fill_height_dp,cell.walls" &&
+  [ "$(grep -c ',pending,,,"\[10, 16, 12\]",6,rough' "$T/axes.csv")" -eq 2 ] &&
   ok "results: the scene columns, quoted where they hold commas" || bad "results with scene axes: $(cat "$T/axes.csv")"
 "$WETDEM" study status "$T/axes" | grep -qE '^[0-9a-f]{16} .* \[10, 16, 12\] 6  *rough  *pending ' &&
   ok "status: the scene columns" || bad "status with scene axes: $("$WETDEM" study status "$T/axes")"
@@ -94,6 +94,10 @@ grep -q "<th><code>cell.size_dp</code></th><th><code>cell.fill_height_dp</code><
 "$WETDEM" study results "$T/ref" >"$T/ref.csv" || bad "study results failed"
 [ "$(wc -l <"$T/ref.csv")" -eq $((n_runs + 1)) ] && head -1 "$T/ref.csv" | grep -q A_over_A0_stationary &&
   ok "results: header and $n_runs rows" || bad "results: $(cat "$T/ref.csv")"
+# Each run names the binary that ran it: the commit `wetdem --version` reports, and this host.
+commit=$("$WETDEM" --version | sed -n 's/.*(git \(.*\))$/\1/p')
+[ -n "$commit" ] && [ "$(awk -F, -v c="$commit" -v h="$(hostname)" 'NR > 1 && $11 == c && $12 == h' "$T/ref.csv" | wc -l)" -eq "$n_runs" ] &&
+  ok "results: every run's git commit ($commit) and host" || bad "results: git_commit/host columns: $(cut -d, -f10-12 "$T/ref.csv")"
 # Running it again does nothing: every run is done.
 "$WETDEM" study run "$STUDY" --dir "$T/ref" --quiet >"$T/again.log" 2>&1
 "$WETDEM" study status "$T/ref" | awk '$6 == "done" && $10 != 1' | grep -q . && bad "a done run was run again" || ok "rerun of a finished study runs nothing"
