@@ -206,15 +206,8 @@ void FieldsObserver::write(RunRecord& record, const System&) const {
         t.push_back(series_->rows()[i]);
       out.z_surf = window_surface(series_->strip_centres(), series_->profiles(), t, w.t0, w.t1, g);
     }
-    const BulkGeometry geo = scene_bulk_geometry(scene_, d_mean_);
-    out.d_mean = geo.d_mean;
-    out.floor_top = geo.floor_top;
-    out.wall_lo = geo.wall_lo;
-    out.wall_hi = geo.wall_hi;
-    out.above_floor_dp = geo.above_floor_dp;
-    out.below_surface_dp = geo.below_surface_dp;
-    out.from_wall_dp = geo.from_wall_dp;
-    const std::vector<std::uint8_t> bulk = geometric_bulk_cells(g, geo, out.z_surf);
+    out.geometry = scene_bulk_geometry(scene_, d_mean_);
+    const std::vector<std::uint8_t> bulk = geometric_bulk_cells(g, out.geometry, out.z_surf);
     out.bulk.assign(bulk.begin(), bulk.end());
     for (std::size_t c = 0; c < band.size(); ++c)
       if (band[c] && bulk[c] && std::isfinite(out.bo_local[c]) && std::isfinite(out.phi[c]))

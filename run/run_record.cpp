@@ -145,13 +145,13 @@ void RunRecord::write_field_window(std::size_t k, const FieldWindow& w) {
   f.write_table(p + "/z_surf", w.z_surf, 1, {"z_surf"});
   f.write_table(p + "/band_pairs", w.band_pairs, 2, {"bo_local", "phi"});
   f.set_attribute(p, "band_pairs_cells", kBandPairsGeometric);  // fields.hpp geometric_bulk_cells
-  f.set_attribute(p, "bulk_d_mean", w.d_mean);
-  f.set_attribute(p, "bulk_floor_top", w.floor_top);
-  f.set_attribute(p, "bulk_wall_lo", w.wall_lo);
-  f.set_attribute(p, "bulk_wall_hi", w.wall_hi);
-  f.set_attribute(p, "bulk_above_floor_dp", w.above_floor_dp);
-  f.set_attribute(p, "bulk_below_surface_dp", w.below_surface_dp);
-  f.set_attribute(p, "bulk_from_wall_dp", w.from_wall_dp);
+  f.set_attribute(p, "bulk_d_mean", w.geometry.d_mean);
+  f.set_attribute(p, "bulk_floor_top", w.geometry.floor_top);
+  f.set_attribute(p, "bulk_wall_lo", w.geometry.wall_lo);
+  f.set_attribute(p, "bulk_wall_hi", w.geometry.wall_hi);
+  f.set_attribute(p, "bulk_above_floor_dp", w.geometry.above_floor_dp);
+  f.set_attribute(p, "bulk_below_surface_dp", w.geometry.below_surface_dp);
+  f.set_attribute(p, "bulk_from_wall_dp", w.geometry.from_wall_dp);
   f.write_table(p + "/y", w.y, 1, {"y"});
   f.write_table(p + "/z", w.z, 1, {"z"});
   f.set_attribute(p, "t0", w.t0);

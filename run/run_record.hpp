@@ -54,6 +54,7 @@
 #include <vector>
 
 #include "db/run_file.hpp"
+#include "engine/observers/fields.hpp"
 
 namespace wetdem {
 
@@ -104,9 +105,7 @@ class RunRecord {
     std::vector<double> band_pairs;  // (bo_local, phi) rows
     std::vector<double> bulk;        // geometric bulk mask, per cell (0 / 1)
     std::vector<double> z_surf;      // surface over the window, per column (NaN: unknown), m
-    // The bulk mask's geometry (engine/observers/fields.hpp BulkGeometry): m, and its margins.
-    double d_mean = 0, floor_top = 0, wall_lo = 0, wall_hi = 0;
-    double above_floor_dp = 0, below_surface_dp = 0, from_wall_dp = 0;
+    BulkGeometry geometry;           // the bulk mask's geometry: m, and its margins in d_p
     std::vector<double> y, z;        // cell centres
     double t0 = 0, t1 = 0;
     std::size_t samples = 0;

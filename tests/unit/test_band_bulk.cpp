@@ -153,8 +153,8 @@ TEST_F(BandBulkTest, ANewRunFileHasItsMaskReadBack) {
     w.bo_local = {5, 7, 9, 11};
     w.bulk = {0, 1, 1, 1};  // as the observer wrote it: read back, not recomputed
     w.z_surf = {3e-3, 3.5e-3};
-    w.floor_top = 1.2e-3, w.d_mean = 1e-3, w.wall_lo = 0.2e-3, w.wall_hi = 1.8e-3;
-    w.above_floor_dp = 1, w.below_surface_dp = 2, w.from_wall_dp = 1;
+    w.geometry = {.d_mean = 1e-3, .floor_top = 1.2e-3, .wall_lo = 0.2e-3, .wall_hi = 1.8e-3,
+                  .above_floor_dp = 1, .below_surface_dp = 2, .from_wall_dp = 1};
     w.band_pairs = {7, 0.5, 9, 0.4};
     w.y = {0.5e-3, 1.5e-3};
     w.z = {0.5e-3, 1.5e-3};

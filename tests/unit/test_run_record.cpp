@@ -47,8 +47,8 @@ RunRecord::FieldWindow window(double t0, double t1, std::size_t samples, double 
   w.band_pairs = {0.1, phi};
   w.bulk = {0, 1, 1, 0};
   w.z_surf = {2.5, 2.5};
-  w.floor_top = 0.25, w.d_mean = 1.0, w.wall_lo = 0.25, w.wall_hi = 1.75;
-  w.above_floor_dp = 1, w.below_surface_dp = 2, w.from_wall_dp = 1;
+  w.geometry = {.d_mean = 1.0, .floor_top = 0.25, .wall_lo = 0.25, .wall_hi = 1.75,
+                .above_floor_dp = 1, .below_surface_dp = 2, .from_wall_dp = 1};
   w.y = {0.5, 1.5};
   w.z = {0.5, 1.5};
   w.t0 = t0, w.t1 = t1, w.samples = samples;
