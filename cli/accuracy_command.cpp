@@ -113,7 +113,8 @@ void write_outputs(const std::string& out, const AccuracySpec& spec, const Accur
   std::string csv = "knob,value,replicas,shear_wall_seconds,deposition_wall_seconds,particle_steps_per_second,"
                     "particle_steps";
   for (const auto& k : accuracy_metric_names())
-    csv += fmt::format(",{0},{0}_sd,{0}_n,{0}_error,{0}_error_se,{0}_noise_sd,{0}_verdict", k);
+    csv += fmt::format(",{0},{0}_sd,{0}_n,{0}_error,{0}_error_se,{0}_noise_sd,{0}_verdict,{0}_paired,"
+                       "{0}_paired_se,{0}_paired_n,{0}_paired_verdict", k);
   csv += ",score,pareto\n";
   for (const auto& r : rows) {
     csv += fmt::format("{},{},{},{:.6g},{:.6g},{:.6g},{:.6g}", csv_quote(r.variant.knob), csv_quote(r.variant.label),
@@ -121,8 +122,9 @@ void write_outputs(const std::string& out, const AccuracySpec& spec, const Accur
                        r.particle_steps);
     for (const auto& k : accuracy_metric_names()) {
       const MetricError& m = r.metric.at(k);
-      csv += fmt::format(",{:.9g},{:.6g},{},{:.9g},{:.6g},{:.6g},{}", m.stat.mean, m.stat.sd, m.stat.n, m.error, m.se,
-                         table.noise.at(k).sd, csv_quote(verdict_name(m.verdict)));
+      csv += fmt::format(",{:.9g},{:.6g},{},{:.9g},{:.6g},{:.6g},{},{:.9g},{:.6g},{},{}", m.stat.mean, m.stat.sd,
+                         m.stat.n, m.error, m.se, table.noise.at(k).sd, csv_quote(verdict_name(m.verdict)),
+                         m.paired, m.paired_se, m.paired_n, csv_quote(verdict_name(m.paired_verdict)));
     }
     csv += fmt::format(",{:.6g},{}\n", r.score, r.pareto ? 1 : 0);
   }
@@ -203,14 +205,20 @@ void print_table(const AccuracyTable& table) {
       if (m.verdict == NoiseVerdict::no_replicas) error = fmt::format("{:+.3g}", m.error);
       if (m.verdict == NoiseVerdict::within || m.verdict == NoiseVerdict::beyond)
         error = fmt::format("{:+.3g} +- {:.2g}", m.error, m.se);
-      std::printf("    %-15s %-30s %-22s %s\n", k.c_str(), value.c_str(), error.c_str(),
-                  verdict_name(m.verdict).c_str());
+      std::string paired;
+      if (m.paired_verdict == NoiseVerdict::within || m.paired_verdict == NoiseVerdict::beyond)
+        paired = fmt::format("paired {:+.3g} +- {:.2g} (n {}) {}", m.paired, m.paired_se, m.paired_n,
+                             verdict_name(m.paired_verdict));
+      std::printf("    %-15s %-30s %-22s %-12s %s\n", k.c_str(), value.c_str(), error.c_str(),
+                  verdict_name(m.verdict).c_str(), paired.c_str());
     }
   }
   std::printf("noise floor (pooled within-variant sd, degrees of freedom):");
   for (const auto& k : accuracy_metric_names())
     std::printf(" %s %.3g (%d)", k.c_str(), table.noise.at(k).sd, table.noise.at(k).dof);
-  std::printf("\nerror +- SE: the variant's mean minus the reference's; within noise: |error| <= 2 SE\n");
+  std::printf("\nerror +- SE: the variant's mean minus the reference's; within noise: |error| <= 2 SE\n"
+              "paired +- SE: the mean of replica k minus the reference's replica k; within noise: |mean| <= "
+              "t(0.975, n - 1) SE\n");
 }
 
 }  // namespace
@@ -320,7 +328,8 @@ int accuracy_command(const AccuracyOptions& o) {
     std::size_t finished = 0;
     for (std::size_t q = 0; q < runs.size(); ++q) {
       if (!done(q)) continue;
-      const AccuracyMetrics m = read_accuracy_metrics(sd.run(ids[q]).run_file().string());
+      AccuracyMetrics m = read_accuracy_metrics(sd.run(ids[q]).run_file().string());
+      m.replica = runs[q].replica;
       metrics[runs[q].variant].push_back(m);
       const AccuracyVariant& v = spec.variants[runs[q].variant];
       std::string line = fmt::format("{},{},{},{},{},{:.6g},{:.6g}", csv_quote(v.knob), csv_quote(v.label),

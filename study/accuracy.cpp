@@ -1,6 +1,7 @@
 #include "study/accuracy.hpp"
 
 #include <fmt/format.h>
+#include <gsl/gsl_cdf.h>
 
 #include <algorithm>
 #include <cmath>
@@ -317,6 +318,34 @@ std::string verdict_name(NoiseVerdict v) {
   return "absent";
 }
 
+namespace {
+
+// MetricError::paired: the differences of replica k of `row` and of `ref`, both having metric k.
+void paired_error(const AccuracyRow& row, const AccuracyRow& ref, const std::string& k, MetricError& me) {
+  auto value = [&](const AccuracyMetrics& m) {
+    const auto it = m.value.find(k);
+    return it == m.value.end() ? kNaN : it->second;
+  };
+  std::vector<double> d;
+  for (const AccuracyMetrics& v : row.replicas)
+    for (const AccuracyMetrics& r : ref.replicas)
+      if (v.replica == r.replica && std::isfinite(value(v)) && std::isfinite(value(r)))
+        d.push_back(value(v) - value(r));
+  me.paired_n = static_cast<int>(d.size());
+  if (d.empty()) return;
+  const MetricStat s = metric_stat(d);
+  me.paired = s.mean;
+  if (s.n < 2) {
+    me.paired_verdict = NoiseVerdict::no_replicas;
+    return;
+  }
+  me.paired_se = s.sd / std::sqrt(static_cast<double>(s.n));
+  const double t = gsl_cdf_tdist_Pinv(0.975, s.n - 1);
+  me.paired_verdict = std::abs(me.paired) <= t * me.paired_se ? NoiseVerdict::within : NoiseVerdict::beyond;
+}
+
+}  // namespace
+
 AccuracyTable accuracy_table(const AccuracySpec& spec, const std::vector<AccuracyVariant>& variants,
                              const std::vector<std::vector<AccuracyMetrics>>& replicas) {
   AccuracyTable t;
@@ -378,6 +407,7 @@ AccuracyTable accuracy_table(const AccuracySpec& spec, const std::vector<Accurac
         me.se = std::sqrt(var(s) + var(r));
         me.verdict = std::abs(me.error) <= 2 * me.se ? NoiseVerdict::within : NoiseVerdict::beyond;
       }
+      if (q > 0) paired_error(row, ref, k, me);
       const auto tol = spec.tolerance.find(k);
       if (q == 0 || tol == spec.tolerance.end()) continue;
       if (std::isfinite(me.error)) row.score = std::max(row.score, std::abs(me.error) / tol->second);

@@ -55,7 +55,8 @@
 //   the noise floor of the metric: the pooled within-variant sd over every variant's replicas,
 //   the reference's included (below);
 //   the verdict: "within noise" when |error| <= 2 SE, else "beyond noise"; "no replicas" when both
-//   sides have n = 1 (no spread to judge by), "absent" when either side lacks the metric.
+//   sides have n = 1 (no spread to judge by), "absent" when either side lacks the metric;
+//   the error paired by replica, with its own t-test verdict (MetricError::paired).
 // The score is max |error| / tolerance over the metrics with a tolerance (errors of the means).
 //
 // The shear band (Fenistein & van Hecke 2003, PHYSICS.md §6): v_x(y) = (V/2) erf((y - y_c) / W). In
@@ -122,6 +123,7 @@ double run_bond_c(const std::vector<double>& pairs);
 
 // What one finished run reports, from its run file.
 struct AccuracyMetrics {
+  int replica = 0;          // the run's replica (AccuracyRun::replica): pairs it across variants
   double wall_seconds = 0;  // of the shear (what the knobs trade), deposition apart
   double deposition_seconds = 0, particle_steps_per_second = 0;
   // Mobile particles x shear steps: the cost independent of the machine's load (wall time is
@@ -162,6 +164,15 @@ struct MetricError {
   double error = std::numeric_limits<double>::quiet_NaN();  // mean - the reference's mean
   double se = error;  // sqrt(sd_v²/n_v + sd_r²/n_r); NaN: no replicas or absent
   NoiseVerdict verdict = NoiseVerdict::absent;
+  // Paired by replica: d_k = x(variant, replica k) - x(reference, replica k) over the replicas
+  // both have. Replica k of every variant starts from the same seeds, so when the knob leaves the
+  // deposition alone the pair shears the same bed and the bed-to-bed spread cancels: a sharper
+  // test than the unpaired error above. Mean of d, its standard error sd(d)/sqrt(n), n, and the
+  // verdict by the two-sided 95 % t test (|mean| <= t(0.975, n - 1) se: within noise); "no
+  // replicas" with fewer than 2 pairs. NaN/absent for the reference row.
+  double paired = std::numeric_limits<double>::quiet_NaN(), paired_se = paired;
+  int paired_n = 0;
+  NoiseVerdict paired_verdict = NoiseVerdict::absent;
 };
 
 struct AccuracyRow {

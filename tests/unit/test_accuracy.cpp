@@ -363,6 +363,52 @@ TEST(Accuracy, MetricsOfARunFile) {
 // each run's scene resolves, the shear step is t_c,min / N (t_c,min is the same in the 5 runs of a
 // replica, so dt N is) and so is the deposition step: the 5 runs of a replica start the shear from
 // the same bed.
+// The error paired by replica: each replica's bed offsets both variants alike, so the pairs'
+// differences are tight even where the beds' spread hides the difference of the means.
+// Hand-computed: beds b_k = {0, 0.03, -0.03, 0.01}, the variant = bed + 0.004 + e_k with
+// e_k = {+0.001, -0.001, +0.0005, -0.0005}: d = 0.004 + e_k, mean 0.004, sd
+// sqrt((1e-6 + 1e-6 + 2.5e-7 + 2.5e-7) / 3), t(0.975, 3) = 3.182446 (GSL; tables: 3.182).
+TEST(Accuracy, PairedErrorByReplica) {
+  AccuracySpec spec;
+  auto run = [](int replica, double a) {
+    AccuracyMetrics m;
+    m.replica = replica;
+    m.value = {{"A_over_A0", a}};
+    return m;
+  };
+  const double bed[] = {0, 0.03, -0.03, 0.01}, e[] = {1e-3, -1e-3, 5e-4, -5e-4};
+  std::vector<AccuracyMetrics> ref, var, null_var, partial;
+  for (int k = 0; k < 4; ++k) {
+    ref.push_back(run(k, 1 + bed[k]));
+    var.push_back(run(k, 1 + bed[k] + 0.004 + e[k]));
+    null_var.push_back(run(k, 1 + bed[k] + e[k]));
+  }
+  // Replicas finish in any order, and one may be missing: pairs are matched by replica number.
+  partial = {var[1], var[0]};
+  const std::vector<AccuracyVariant> v{
+      {"reference", "reference", {}}, {"k", "shifted", {}}, {"k", "same", {}}, {"k", "two", {}}};
+  const AccuracyTable t = accuracy_table(spec, v, {ref, var, null_var, partial});
+  ASSERT_EQ(t.rows.size(), 4u);
+  EXPECT_EQ(t.rows[0].metric.at("A_over_A0").paired_verdict, NoiseVerdict::absent);  // the reference
+  const MetricError& m = t.rows[1].metric.at("A_over_A0");
+  EXPECT_EQ(m.paired_n, 4);
+  EXPECT_NEAR(m.paired, 0.004, 1e-12);
+  const double sd = std::sqrt(2.5e-6 / 3);
+  EXPECT_NEAR(m.paired_se, sd / 2, 1e-12);
+  EXPECT_EQ(m.paired_verdict, NoiseVerdict::beyond);  // 0.004 > 3.18 x 3.6e-4
+  EXPECT_EQ(m.verdict, NoiseVerdict::within);         // the unpaired test cannot see it
+  const MetricError& z = t.rows[2].metric.at("A_over_A0");
+  EXPECT_NEAR(z.paired, 0.0, 1e-12);
+  EXPECT_EQ(z.paired_verdict, NoiseVerdict::within);
+  const MetricError& p = t.rows[3].metric.at("A_over_A0");
+  EXPECT_EQ(p.paired_n, 2);
+  EXPECT_NEAR(p.paired, 0.004, 1e-12);
+  // Two pairs, d = {0.005, 0.003}: sd 0.002 / sqrt(2), se 0.001, 1 degree of freedom:
+  // t(0.975, 1) = 12.706, so 0.004 is well within 0.0127.
+  EXPECT_NEAR(p.paired_se, 1e-3, 1e-12);
+  EXPECT_EQ(p.paired_verdict, NoiseVerdict::within);
+}
+
 TEST(Accuracy, ShippedFilesLoadAndTheTimeStepFilePlansItsRuns) {
   const std::string dir = std::string(WETDEM_SOURCE_DIR) + "/configs/accuracy/";
   for (const char* f : {"demo.toml", "reduced.toml"}) EXPECT_EQ(load_accuracy(dir + f).replicas, 1) << f;
@@ -383,4 +429,8 @@ TEST(Accuracy, ShippedFilesLoadAndTheTimeStepFilePlansItsRuns) {
     EXPECT_EQ(scene.duration, 1.0);
   }
   EXPECT_EQ(ids.size(), 15u);
+  // The same question on the 41 d_p cell that shears in a band: 3 steps x 3 replicas.
+  const AccuracySpec regime = load_accuracy(dir + "timestep_regime.toml");
+  EXPECT_EQ(regime.replicas, 3);
+  EXPECT_EQ(accuracy_runs(regime).size(), 9u);
 }
