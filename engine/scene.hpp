@@ -54,6 +54,11 @@ struct CellSpec {
   double until_rms_speed = 0.01;
   double until_height_drift = 0.01;      // d_p/s
   double deposition_dt = 0;              // s (resolved: the deposition bound unless given)
+  // cell.deposition.dry: deposit the bed without liquid bridges (every pair's gamma taken as 0
+  // while it settles), as a dry-poured bed that is wetted at rest; the bridges then form at the
+  // touching contacts at the first step of shear (PHYSICS.md §3). false (the default): the bed
+  // settles with its bridges, as poured wet.
+  bool deposition_dry = false;
 };
 
 // [output.series]: time series of a cell run (engine/observers/series.hpp).

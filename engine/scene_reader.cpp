@@ -58,7 +58,7 @@ const std::map<std::string_view, Keys> kTableKeys{
     // until_kinetic_energy: removed (refused with a message naming its replacements).
     {"cell.deposition",
      {"max_duration", "until_rms_speed", "until_height_drift", "dt", "steps_per_collision",
-      "until_kinetic_energy"}},
+      "dry", "until_kinetic_energy"}},
     {"output.trace", {"particle", "every"}},
 };
 
@@ -607,6 +607,7 @@ class SceneReader {
                "cell.deposition.until_height_drift (in d_p/s)");
       c.until_rms_speed = d.number("until_rms_speed", c.until_rms_speed, kPositive);
       c.until_height_drift = d.number("until_height_drift", c.until_height_drift, kPositive);
+      c.deposition_dry = d.maybe_boolean("dry").value_or(false);
       deposition_step_ = step_input(d);
     }
     check_cell_size(r, c, limits_);

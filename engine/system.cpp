@@ -116,6 +116,29 @@ System::System(const Scene& scene, int threads)
   compute_forces();
 }
 
+void System::set_bridges(bool on) {
+  if (on == bridges_on()) return;
+  if (!on) {
+    // The bridges in place go (at the start of a cell run: those between touching glued grains,
+    // formed by the constructor's force computation).
+    sync();
+    domains_live_ = false;  // a threaded run's domains are rebuilt from hist_ at the next step
+    for (auto& h : hist_) h.bridge = 0;
+    for (auto& h : wall_hist_) h.bridge = 0;
+    for (auto& pp : table_.params) gamma_on_.push_back(std::exchange(pp.gamma_cos_theta, 0.0));
+    for (auto& w : walls_)
+      for (auto& pp : w.params) gamma_on_.push_back(std::exchange(pp.gamma_cos_theta, 0.0));
+    bridges_on_ = false;
+    return;
+  }
+  std::size_t k = 0;
+  for (auto& pp : table_.params) pp.gamma_cos_theta = gamma_on_[k++];
+  for (auto& w : walls_)
+    for (auto& pp : w.params) pp.gamma_cos_theta = gamma_on_[k++];
+  gamma_on_.clear();
+  bridges_on_ = true;
+}
+
 bool System::has_rolling() const {
   return std::visit([](auto m) { return decltype(m)::rolling; }, model_);
 }

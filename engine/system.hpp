@@ -89,7 +89,14 @@ class System {
   }
   bool has_rolling() const;
   bool has_capillary() const;
-  double reach() const { return reach_; }  // skin + largest rupture distance
+  // Liquid bridges off (false) or back on (true, the state after construction): off, every pair's
+  // and wall's gamma cos(theta) is 0, so no bridge forms and none pulls, while the rupture
+  // distances, the neighbour reach and the force loop stay those of the scene (the trajectory of
+  // the dry phase does not depend on where it is resumed). Back on, a bridge forms at each pair's
+  // next touching step (PHYSICS.md §2). Turning them off removes the bridges in place.
+  void set_bridges(bool on);
+  bool bridges_on() const { return bridges_on_; }
+  double reach() const { return reach_; }  // skin + largest rupture distance (bridges on or off)
   double skin() const { return skin_; }
   // Particle index of a scene id, -1 if absent. Indices change when particles are re-sorted.
   int index_of(std::int64_t id) const;
@@ -166,6 +173,9 @@ class System {
   Particles p_;
   Box box_;
   PairTable table_;
+  // set_bridges(false): the gamma cos(theta) of the table, then of each wall's params, to restore.
+  std::vector<double> gamma_on_;
+  bool bridges_on_ = true;
   std::vector<Wall> walls_;
   Vec3 gravity_;
   double dt_ = 0, time_ = 0;

@@ -244,7 +244,11 @@ RunSummary Driver::run() {
       if (o->spans_deposition()) o->begin(sys_);
   }
   if (scene_.cell && resume_phase <= 0) {
+    // A dry-poured bed (cell.deposition.dry) settles without bridges; they form at its contacts
+    // once shear starts. A resumed deposition is dry again (a checkpoint holds no bridges then).
+    if (scene_.cell->deposition_dry) sys_.set_bridges(false);
     deposition();
+    sys_.set_bridges(true);
     start_shear(sys_, scene_);
     for (const auto& o : observers_)
       if (o->spans_deposition()) o->begin(sys_);

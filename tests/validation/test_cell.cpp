@@ -255,6 +255,53 @@ TEST(Cell, DepositionIsReproducibleAndSettlesToARandomPacking) {
   EXPECT_LT(phi, 0.64);
 }
 
+// A dry-poured cohesive bed (cell.deposition.dry, PHYSICS.md §3): while it settles no bridge
+// forms, so it settles as the dry bed does, denser than the same bed poured wet (bridges hold the
+// grains where they first touch: cohesive powders pack loosely; Valverde & Castellanos, Phys. Rev.
+// E 2006). Once the bridges are back on, every touching pair and grain-wall contact holds one
+// after the next step, as PHYSICS.md §2 forms them (at contact), and none elsewhere.
+TEST(Cell, DryPouredCohesiveBedSettlesAsTheDryBedThenBridgesFormAtItsContacts) {
+  const std::vector<std::string> wet = {"material.beads.surface_tension=0.16",
+                                        "material.beads.contact_angle_deg=20",
+                                        "material.beads.bridge_volume=1e-10"};
+  std::vector<std::string> dry_poured = wet;
+  dry_poured.push_back("cell.deposition.dry=true");
+  const Scene s_dry = ci_cell(), s_wet = ci_cell(wet), s_poured = ci_cell(dry_poured);
+  ASSERT_TRUE(s_poured.cell->deposition_dry);
+  ASSERT_FALSE(s_wet.cell->deposition_dry);
+  auto mean_height = [](const System& sys) {
+    const auto& p = sys.particles();
+    double z = 0, n = 0;
+    for (std::size_t i = 0; i < p.size(); ++i)
+      if (!p.fixed[i]) z += p.x[i].z, n += 1;
+    return z / n;
+  };
+  System dry(s_dry, 1), wetted(s_wet, 1), poured(s_poured, 1);
+  deposit(dry, s_dry);
+  deposit(wetted, s_wet);
+  poured.set_bridges(false);
+  EXPECT_FALSE(poured.bridges_on());
+  deposit(poured, s_poured);
+  EXPECT_EQ(poured.bridges(), 0u) << "no bridge while the bed settles dry";
+  EXPECT_GT(wetted.bridges(), 0u);
+  const double h_dry = mean_height(dry), h_wet = mean_height(wetted), h_poured = mean_height(poured);
+  const double d = 0.5 * (0.83e-3 + 1.24e-3);
+  std::cout << "mean grain height: dry " << h_dry / d << " d_p, dry-poured cohesive " << h_poured / d
+            << ", poured wet " << h_wet / d << "\n";
+  // The same packing statistics as the dry bed (another sample of it: the pour is chaotic, and the
+  // neighbour lists differ, so the beds are not the same bit for bit): within 2 % of its height;
+  // the wet-poured bed stands at least 5 % higher.
+  EXPECT_NEAR(h_poured, h_dry, 0.02 * h_dry);
+  EXPECT_GT(h_wet, 1.05 * h_dry);
+
+  poured.set_bridges(true);
+  EXPECT_TRUE(poured.bridges_on());
+  start_shear(poured, s_poured);
+  poured.step();
+  ASSERT_GT(poured.contacts(), poured.particles().size());
+  EXPECT_EQ(poured.bridges(), poured.contacts()) << "a bridge at every contact, none elsewhere";
+}
+
 TEST(Cell, BottomGrainsFollowTheirPlates) {
   const Scene s = ci_cell();
   System sys(s, 1);
