@@ -236,6 +236,8 @@ until_kinetic_energy = 1e-9" "wetdem: v.toml:21:24: cell.deposition.until_kineti
 scene "scene: --set of the removed kinetic-energy criterion" cell.toml "" "" \
   "wetdem: --set cell.deposition.until_kinetic_energy=1e-9: cell.deposition.until_kinetic_energy: $removed" \
   --set cell.deposition.until_kinetic_energy=1e-9
+scene "scene: deposition dry not a boolean" cell.toml "max_duration = 0.001" "max_duration = 0.001
+dry = 1" "wetdem: v.toml:21:7: cell.deposition.dry: expected true or false, got an integer"
 scene "scene: no stable time step" cell.toml "v_shear = 0.016" "v_shear = 1e300" \
   "wetdem: v.toml:1:1: simulation.dt: no stable time step: the time-step limit is 0 s (t_c,min/10 at 1e+300 m/s); a size, density, modulus or speed is out of range"
 scene "scene: too many steps" drop.toml "duration = 0.001" "duration = 1e300" \

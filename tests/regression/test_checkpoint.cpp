@@ -257,6 +257,44 @@ TEST_F(CheckpointTest, RestartRightAfterARebuildAndAtStepZero) {
   }
 }
 
+TEST_F(CheckpointTest, DryPouredDepositionResumesToTheSameBedAndShear) {
+  // cell.deposition.dry, as run/driver.cpp does it: bridges off for the deposition (also after a
+  // resume in it), back on when shear starts. Resumed from a checkpoint at the 4th check, the bed,
+  // and 300 steps of shear with the bridges formed at its contacts, are the same bit for bit.
+  const Scene s = parse_scene(kSmallCell, "small-cell", {"cell.deposition.dry=true"});
+  ASSERT_TRUE(s.cell && s.cell->deposition_dry);
+  auto shear = [&s](System& sys) {
+    sys.set_bridges(true);
+    start_shear(sys, s);
+    sys.run(300);
+  };
+  System straight(s, 1);
+  straight.set_bridges(false);
+  DepositionMonitor monitor(s);
+  int checks = 0;
+  const std::string mid_file = path("dry-deposition.h5");
+  deposit(straight, s, monitor, [&](const System& sys, const DepositionCheck&) {
+    if (++checks != 4) return;
+    StateArchive ar = saved(sys);
+    monitor.save_state(ar, "deposition/");
+    write_checkpoint(mid_file, ar, {{"phase", "deposition"}});
+  });
+  ASSERT_GT(checks, 4);
+  EXPECT_EQ(straight.bridges(), 0u);
+  shear(straight);
+  EXPECT_GT(straight.bridges(), 0u);
+
+  const StateArchive ar = read_checkpoint(mid_file);
+  System resumed(s, 1);
+  resumed.restore_state(ar);
+  resumed.set_bridges(false);
+  DepositionMonitor m(s);
+  m.restore_state(ar, "deposition/");
+  deposit(resumed, s, m);
+  shear(resumed);
+  expect_identical(straight, resumed);
+}
+
 TEST_F(CheckpointTest, InterruptedDepositionResumesToTheSameBed) {
   // The uninterrupted deposition saves a checkpoint (the System and the deposition monitor's
   // height history, as `wetdem run` does before it stops on a signal) at its 4th progress check,
