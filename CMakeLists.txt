@@ -138,6 +138,7 @@ add_library(wetdem_study STATIC
   study/progress.cpp
   study/slurm.cpp
   study/analysis.cpp
+  study/findings.cpp
   study/regime.cpp
   study/accuracy.cpp
   study/check.cpp

@@ -34,6 +34,7 @@
 #include "reports/svg.hpp"
 #include "run/run_record.hpp"
 #include "study/analysis.hpp"
+#include "study/findings.hpp"
 #include "study/regime.hpp"
 #include "study/results.hpp"
 #include "study/study_dir.hpp"
@@ -324,10 +325,11 @@ class Report {
     outcome_.svgs.push_back(svg_path);
     convert(svg_path, (fs::path(out_dir_) / (stem + ".png")).string());
     return html_[stem] = fmt::format(
-               "<figure{}>{}<figcaption>{} <span class=\"files\">(<a "
+               "<figure id=\"{}\"{}>{}<figcaption>{} <span class=\"files\">(<a "
                "href=\"{}.svg\">{}.svg</a>{})</span>"
                "</figcaption></figure>\n",
-               css_class.empty() ? "" : " class=\"" + css_class + "\"", svg_for_html(svg), caption,
+               html_escape(stem), css_class.empty() ? "" : " class=\"" + css_class + "\"",
+               svg_for_html(svg), caption,
                html_escape(stem), html_escape(stem),
                converter_.empty()
                    ? std::string()
@@ -549,6 +551,101 @@ void note_missing_data(Report& rep, const StudyRuns& s) {
           fmt::format("run {}: no band bulk (band φ, Bo_loc and the fit leave it out): {}",
                       r->run.id, r->bulk_why));
   }
+}
+
+// The collapse check's inputs (study/analysis.hpp collapse_inputs) from the runs with a series;
+// the findings table and the collapse section both take them from here.
+CollapseInputs study_collapse_inputs(const StudyRuns& s) {
+  std::vector<CollapseSource> sources;
+  for (const RunData* r : s.all) {
+    CollapseSource c;
+    c.id = r->run.id;
+    c.point = r->point;
+    c.bond = r->run.bond, c.gamma = r->run.gamma, c.rho_p = r->run.rho_p,
+    c.v_shear = r->run.v_shear;
+    if (r->has_series) c.t = r->t, c.a_over_a0 = r->a;
+    if (const auto it = r->results.find("stationary_stop"); it != r->results.end())
+      c.stationary_stop = it->second;
+    const auto phi = r->results.find("band_phi");
+    c.band_phi = phi == r->results.end() ? kNaN : phi->second;
+    sources.push_back(c);
+  }
+  return collapse_inputs(sources);
+}
+
+// The findings of the paper, one row each, with wetdem's number and a verdict (study/findings.hpp),
+// from the same runs, pairs and collapse check as the sections below.
+std::vector<Finding> report_findings(const StudyRuns& s) {
+  std::vector<FindingRun> runs;
+  for (const RunData* r : s.all) {
+    FindingRun f;
+    f.id = r->run.id;
+    f.point = r->point;
+    f.bond = r->run.bond, f.gamma = r->run.gamma, f.rho_p = r->run.rho_p,
+    f.v_shear = r->run.v_shear;
+    f.done = r->done();
+    auto res = [&](const char* key) {
+      const auto it = r->results.find(key);
+      return it == r->results.end() ? kNaN : it->second;
+    };
+    f.a_over_a0 = res("A_over_A0_stationary");
+    f.heave_dp = res("heave_dp");
+    f.width_top_dp = res("band_width_top_dp");
+    f.width_mid_dp = res("band_width_mid_dp");
+    f.regime = res("regime");
+    f.stationary_time = res("stationary_time");
+    f.bo_local = r->pair_bo;
+    f.phi = r->pair_phi;
+    runs.push_back(std::move(f));
+  }
+  std::vector<CollapseVerdict> verdicts;
+  std::string error;
+  try {
+    verdicts = collapse_check(study_collapse_inputs(s).runs);
+  } catch (const std::invalid_argument& e) {
+    error = e.what();
+  }
+  return study_findings(runs, verdicts, error);
+}
+
+std::string findings_section(Report& rep, const std::vector<Finding>& findings) {
+  std::string body = heading("findings", "The answer, side by side: the paper's findings");
+  body += fmt::format(
+      "<p>One row per finding of the paper (PHYSICS.md §6 and the fit of §5): its statement or "
+      "number, wetdem's number with its 95 % interval, and a verdict. <b>reproduced</b> and "
+      "<b>not reproduced</b> need an interval that decides (over replicas, or a bootstrap over "
+      "runs); <b>inconclusive</b> when it does not (a single run has no interval); <b>not "
+      "measured</b> when the study has no input for the row, with the reason. Rules "
+      "(study/findings.hpp): dry A/A0 within 1 ± {:g} (issue 16) and heave within ± {:g} d_p; the "
+      "most cohesive runs all in the band regime, widening upward, with a heave above 0; the "
+      "weighted slope of A/A0 against γ above 0; the collapse verdict; fast minus slow dry A/A0 "
+      "above 0 and heave below 0 (Welch); the slope of φ against Bo_loc below 0; the paper's "
+      "Bo_c inside a finite bootstrap interval; Bo_c(slow) &lt; Bo_c(fast) in the paired "
+      "bootstrap. The same rows are in <a href=\"findings.csv\">findings.csv</a> next to this "
+      "page.</p>\n",
+      kDryAreaTolerance, kDryHeaveTolerance);
+  body +=
+      "<table><tr><th>#</th><th>paper</th><th>wetdem</th><th>verdict</th><th>reason</th>"
+      "<th>shown in</th></tr>\n";
+  for (const Finding& f : findings) {
+    const char* css = f.verdict == Verdict::reproduced       ? "pass"
+                      : f.verdict == Verdict::not_reproduced ? "fail"
+                                                             : "missing";
+    const std::string link =
+        f.figure.empty() ? std::string("—")
+                         : fmt::format("<a href=\"#{0}\">{0}</a>",
+                                       html_escape(f.figure.front() == '#' ? f.figure.substr(1)
+                                                                           : f.figure));
+    body += fmt::format(
+        "<tr id=\"finding-{}\"><td>{}</td><td>{}</td><td>{}</td><td class=\"{}\">{}</td>"
+        "<td>{}</td><td>{}</td></tr>\n",
+        html_escape(f.id), f.number, html_escape(f.paper), html_escape(f.wetdem), css,
+        verdict_name(f.verdict), html_escape(f.reason), link);
+    if (f.verdict == Verdict::not_measured)
+      rep.note_missing(fmt::format("finding {} not measured: {}", f.id, f.reason));
+  }
+  body += "</table>\n";
+  return body;
 }
 
 std::string area_section(Report& rep, const StudyRuns& s) {
@@ -919,21 +1016,7 @@ std::string fit_section(Report& rep, const StudyRuns& s) {
 // collapse_check (study/analysis.hpp) over the runs with a series, from collapse_inputs.
 std::string collapse_section(Report& rep, const StudyRuns& s) {
   std::string body = heading("collapse", "Collapse at equal Bo: verdicts");
-  std::vector<CollapseSource> sources;
-  for (const RunData* r : s.all) {
-    CollapseSource c;
-    c.id = r->run.id;
-    c.point = r->point;
-    c.bond = r->run.bond, c.gamma = r->run.gamma, c.rho_p = r->run.rho_p,
-    c.v_shear = r->run.v_shear;
-    if (r->has_series) c.t = r->t, c.a_over_a0 = r->a;
-    if (const auto it = r->results.find("stationary_stop"); it != r->results.end())
-      c.stationary_stop = it->second;
-    const auto phi = r->results.find("band_phi");
-    c.band_phi = phi == r->results.end() ? kNaN : phi->second;
-    sources.push_back(c);
-  }
-  const CollapseInputs in = collapse_inputs(sources);
+  const CollapseInputs in = study_collapse_inputs(s);
   const CollapseOptions opt;
   body += fmt::format(
       "<p>collapse_check (study/analysis.hpp) over the runs with a series. Runs at one V whose Bo "
@@ -1194,7 +1277,7 @@ std::string page_head(const StudyRuns& s, const ReportOutcome& out) {
   if (!out.png_note.empty())
     head += fmt::format("<p class=\"missing\">{}</p>\n", html_escape(out.png_note));
   head +=
-      "<p>Contents: <a href=\"#area\">A/A0</a> · <a href=\"#phi\">φ maps</a> · <a "
+      "<p>Contents: <a href=\"#findings\">findings</a> · <a href=\"#area\">A/A0</a> · <a href=\"#phi\">φ maps</a> · <a "
       "href=\"#regime\">regime</a> · <a "
       "href=\"#snapshots\">snapshots</a> · <a href=\"#equal-bo\">equal Bo</a> · <a "
       "href=\"#fit\">Bo_c "
@@ -1242,7 +1325,9 @@ ReportOutcome write_study_report(const ReportOptions& o) {
   const StudyRuns runs = study_runs(o.dir, cat, std::move(studies));
   Report rep(out_dir.string(), o.png_converter);
   note_missing_data(rep, runs);
-  std::string body = area_section(rep, runs);
+  const std::vector<Finding> findings = report_findings(runs);
+  std::string body = findings_section(rep, findings);
+  body += area_section(rep, runs);
   body += phi_section(rep, runs);
   body += regime_section(rep, runs);
   body += snapshot_section(rep, runs);
@@ -1255,6 +1340,8 @@ ReportOutcome write_study_report(const ReportOptions& o) {
 
   ReportOutcome& out = rep.outcome();
   out.png_note = rep.png_note();
+  out.findings_csv = (out_dir / "findings.csv").string();
+  write_file_atomic(out.findings_csv, findings_csv(findings));
   write_file_atomic(html_path.string(), page_head(runs, out) + body + "</body>\n</html>\n");
   out.html = html_path.string();
   return out;

@@ -5,6 +5,8 @@
 // run as a subprocess; without it the PNGs are skipped and the report says so).
 //
 // Content, from the study directory's catalogue and run files (study/study_dir.hpp):
+//   the findings table: one row per finding of the paper with wetdem's number, its interval and
+//   a verdict (study/findings.hpp), also written as findings.csv next to the page
 //   A/A0 against time, one plot per V, one curve per γ              (paper Figs. 4 and 9)
 //   φ(y, z) maps of the smallest, a middle and the largest γ per V  (Figs. 3 and 8), the band
 //   outlined and its bulk dashed
@@ -34,6 +36,7 @@ struct ReportOptions {
 
 struct ReportOutcome {
   std::string html;               // the file written
+  std::string findings_csv;       // the findings table as CSV, next to it (study/findings.hpp)
   std::vector<std::string> svgs;  // the figure files written
   std::vector<std::string> pngs;
   std::string png_note;              // why PNGs are missing ("" when every one was written)

@@ -297,64 +297,76 @@ struct LineSums {
   }
 };
 
-}  // namespace
-
-BondBootstrap fit_bond_bootstrap(const std::vector<FitRun>& runs, bool fixed, double phi0,
-                                 const BootstrapOptions& o) {
-  constexpr const char* who = "fit_bond_bootstrap";
+// The runs' pairs pooled, the runs that have any, and the units of the resampling.
+struct Pooled {
+  std::vector<double> bo, phi;
+  std::vector<std::size_t> with;  // runs with pairs
+  std::size_t points = 0;
+  std::vector<std::vector<std::size_t>> units;  // indices into `with`
+};
+Pooled pool_runs(const char* who, const std::vector<FitRun>& runs, const BootstrapOptions& o) {
   if (o.resamples == 0) throw std::invalid_argument(fmt::format("{}: 0 resamples", who));
   if (!(o.level > 0 && o.level < 1))
     throw std::invalid_argument(fmt::format("{}: level = {} must lie in (0, 1)", who, o.level));
-  std::vector<double> bo, phi;
-  std::vector<std::size_t> with;  // runs with pairs
+  Pooled p;
   for (std::size_t i = 0; i < runs.size(); ++i) {
     const FitRun& r = runs[i];
     if (r.bo_local.size() != r.phi.size())
       throw std::invalid_argument(fmt::format("{}: run {} has {} Bo_loc values but {} φ values",
                                               who, r.id, r.bo_local.size(), r.phi.size()));
     if (r.bo_local.empty()) continue;
-    with.push_back(i);
-    bo.insert(bo.end(), r.bo_local.begin(), r.bo_local.end());
-    phi.insert(phi.end(), r.phi.begin(), r.phi.end());
+    p.with.push_back(i);
+    p.bo.insert(p.bo.end(), r.bo_local.begin(), r.bo_local.end());
+    p.phi.insert(p.phi.end(), r.phi.begin(), r.phi.end());
   }
-  BondBootstrap out;
-  out.level = o.level;
-  out.tail = 0.5 * (1 - o.level);
-  out.fit = fixed ? fit_bond_fixed(bo, phi, phi0) : fit_bond_free(bo, phi);  // throws as they do
-  out.runs = with.size();
-  out.bo_c_lo = out.bo_c_hi = nan;
-  out.phi0_lo = out.phi0_hi = fixed ? phi0 : nan;
-
   // The units: each run, or each point with all its replicas (a run without a point is its own).
   std::vector<std::string> keys;
-  for (std::size_t i : with)
+  for (std::size_t i : p.with)
     keys.push_back(runs[i].point.empty() ? "run " + runs[i].id : runs[i].point);
   const std::vector<std::vector<std::size_t>> by_point = group_by_key(keys);
-  out.points = by_point.size();
-  std::vector<std::vector<std::size_t>> units;
+  p.points = by_point.size();
   if (o.unit == ResampleUnit::point) {
-    units = by_point;
+    p.units = by_point;
   } else {
-    for (std::size_t k = 0; k < with.size(); ++k) units.push_back({k});
+    for (std::size_t k = 0; k < p.with.size(); ++k) p.units.push_back({k});
   }
-  out.units = units.size();
-  const char* unit_name = o.unit == ResampleUnit::point ? "points" : "runs";
-  if (out.units < o.min_units) {
-    out.why = fmt::format(
-        "{} independent {} with band cells, at least {} are needed for a bootstrap "
-        "interval",
-        out.units, unit_name, o.min_units);
-    return out;
-  }
+  return p;
+}
 
+// Why there is no interval with fewer than min_units units ("" when there are enough).
+std::string too_few_units(const Pooled& p, const BootstrapOptions& o) {
+  if (p.units.size() >= o.min_units) return {};
+  return fmt::format(
+      "{} independent {} with band cells, at least {} are needed for a bootstrap interval",
+      p.units.size(), o.unit == ResampleUnit::point ? "points" : "runs", o.min_units);
+}
+
+// The tail probability of each end: (1 - level)/2, or with the expansion (Hesterberg 2015)
+// Φ(-sqrt(n/(n - p)) t(1 - (1 - level)/2, n - p)), n units and p fitted parameters.
+double bootstrap_tail(const BootstrapOptions& o, std::size_t units, double parameters) {
+  const double tail = 0.5 * (1 - o.level);
+  if (!o.expanded) return tail;
+  const double dof = double(units) - parameters;
+  return gsl_cdf_ugaussian_P(-std::sqrt(double(units) / dof) * gsl_cdf_tdist_Qinv(tail, dof));
+}
+
+// B resamples of the units with replacement, each a least-squares line through the pooled pairs
+// of the units drawn (fixed: through (0, φ0)): its slope and intercept, NaN for a degenerate
+// resample (fewer pairs than the fit needs, or one Bo_loc value).
+struct Lines {
+  std::vector<double> slope, intercept;
+  std::size_t degenerate = 0;
+};
+Lines resample_lines(const std::vector<FitRun>& runs, const Pooled& p, bool fixed, double phi0,
+                     const BootstrapOptions& o) {
   // Each unit's sums, about the pooled means (fixed φ0: v = φ - φ0 and no x shift, the line
   // passes through the origin of (x, v)).
-  const double x_ref = fixed ? 0.0 : gsl_stats_mean(bo.data(), 1, bo.size());
-  const double y_ref = fixed ? phi0 : gsl_stats_mean(phi.data(), 1, phi.size());
-  std::vector<LineSums> sums(units.size());
-  for (std::size_t u = 0; u < units.size(); ++u)
-    for (std::size_t k : units[u]) {
-      const FitRun& r = runs[with[k]];
+  const double x_ref = fixed ? 0.0 : gsl_stats_mean(p.bo.data(), 1, p.bo.size());
+  const double y_ref = fixed ? phi0 : gsl_stats_mean(p.phi.data(), 1, p.phi.size());
+  std::vector<LineSums> sums(p.units.size());
+  for (std::size_t u = 0; u < p.units.size(); ++u)
+    for (std::size_t k : p.units[u]) {
+      const FitRun& r = runs[p.with[k]];
       for (std::size_t i = 0; i < r.bo_local.size(); ++i) {
         const double x = r.bo_local[i] - x_ref, y = r.phi[i] - y_ref;
         LineSums& s = sums[u];
@@ -366,49 +378,86 @@ BondBootstrap fit_bond_bootstrap(const std::vector<FitRun>& runs, bool fixed, do
   using Rng = std::unique_ptr<gsl_rng, decltype(&gsl_rng_free)>;
   Rng rng(gsl_rng_alloc(gsl_rng_mt19937), &gsl_rng_free);
   gsl_rng_set(rng.get(), static_cast<unsigned long>(o.seed));
-  std::vector<double> bo_c, phi0s;
-  bo_c.reserve(o.resamples);
+  Lines out;
+  out.slope.reserve(o.resamples);
+  out.intercept.reserve(o.resamples);
   const std::size_t min_pairs = fixed ? 2 : 3;
   for (std::size_t b = 0; b < o.resamples; ++b) {
     LineSums s;
-    for (std::size_t k = 0; k < units.size(); ++k)
-      s.add(sums[gsl_rng_uniform_int(rng.get(), static_cast<unsigned long>(units.size()))]);
-    ++out.resamples;
+    for (std::size_t k = 0; k < p.units.size(); ++k)
+      s.add(sums[gsl_rng_uniform_int(rng.get(), static_cast<unsigned long>(p.units.size()))]);
     const bool no_slope = fixed ? (s.x_min == 0 && s.x_max == 0) : s.x_min == s.x_max;
     if (s.n < double(min_pairs) || no_slope) {
       ++out.degenerate;
+      out.slope.push_back(nan);
+      out.intercept.push_back(nan);
       continue;
     }
-    double slope, intercept;
     if (fixed) {
-      slope = s.uv / s.uu;
-      intercept = phi0;
+      out.slope.push_back(s.uv / s.uu);
+      out.intercept.push_back(phi0);
     } else {
-      slope = (s.n * s.uv - s.u * s.v) / (s.n * s.uu - s.u * s.u);
-      intercept = y_ref + (s.v - slope * s.u) / s.n - slope * x_ref;
-      phi0s.push_back(intercept);
+      const double slope = (s.n * s.uv - s.u * s.v) / (s.n * s.uu - s.u * s.u);
+      out.slope.push_back(slope);
+      out.intercept.push_back(y_ref + (s.v - slope * s.u) / s.n - slope * x_ref);
     }
+  }
+  return out;
+}
+
+// The finite-or-infinite values of v (NaN left out), sorted.
+std::vector<double> sorted_values(const std::vector<double>& v) {
+  std::vector<double> out;
+  for (double x : v)
+    if (!std::isnan(x)) out.push_back(x);
+  std::sort(out.begin(), out.end());
+  return out;
+}
+
+}  // namespace
+
+BondBootstrap fit_bond_bootstrap(const std::vector<FitRun>& runs, bool fixed, double phi0,
+                                 const BootstrapOptions& o) {
+  const Pooled p = pool_runs("fit_bond_bootstrap", runs, o);
+  BondBootstrap out;
+  out.level = o.level;
+  out.tail = 0.5 * (1 - o.level);
+  out.fit = fixed ? fit_bond_fixed(p.bo, p.phi, phi0) : fit_bond_free(p.bo, p.phi);  // throws
+  out.runs = p.with.size();
+  out.bo_c_lo = out.bo_c_hi = nan;
+  out.phi0_lo = out.phi0_hi = fixed ? phi0 : nan;
+  out.points = p.points;
+  out.units = p.units.size();
+  out.why = too_few_units(p, o);
+  if (!out.why.empty()) return out;
+
+  const Lines lines = resample_lines(runs, p, fixed, phi0, o);
+  out.resamples = lines.slope.size();
+  out.degenerate = lines.degenerate;
+  out.bo_c_samples.reserve(out.resamples);
+  std::vector<double> phi0s;
+  for (std::size_t b = 0; b < lines.slope.size(); ++b) {
+    const double slope = lines.slope[b], intercept = lines.intercept[b];
+    if (std::isnan(slope)) {
+      out.bo_c_samples.push_back(nan);
+      continue;
+    }
+    if (!fixed) phi0s.push_back(intercept);
     if (!(slope < 0)) {
       ++out.no_critical;
-      bo_c.push_back(inf);  // φ does not fall with Bo_loc in this resample: no critical Bo
+      out.bo_c_samples.push_back(inf);  // φ does not fall with Bo_loc here: no critical Bo
     } else {
-      bo_c.push_back(-intercept / slope);
+      out.bo_c_samples.push_back(-intercept / slope);
     }
   }
-  // The tail probability of each end: (1 - level)/2, or with the expansion (Hesterberg 2015)
-  // Φ(-sqrt(n/(n - p)) t(1 - (1 - level)/2, n - p)), n units and p fitted parameters.
-  double tail = 0.5 * (1 - o.level);
-  if (o.expanded) {
-    const double dof = double(out.units) - (fixed ? 1.0 : 2.0);
-    tail = gsl_cdf_ugaussian_P(-std::sqrt(double(out.units) / dof) * gsl_cdf_tdist_Qinv(tail, dof));
-  }
+  const double tail = bootstrap_tail(o, out.units, fixed ? 1.0 : 2.0);
   out.tail = tail;
   if (double(out.degenerate) > tail * double(out.resamples)) {
     out.why = fmt::format("{} of {} resamples had no slope to fit (too few cells or one Bo_loc)",
                           out.degenerate, out.resamples);
     return out;
   }
-  std::sort(bo_c.begin(), bo_c.end());
+  const std::vector<double> bo_c = sorted_values(out.bo_c_samples);
   out.bo_c_lo = quantile_sorted(bo_c, tail);
   out.bo_c_hi = quantile_sorted(bo_c, 1 - tail);
   if (!fixed) {
@@ -416,6 +465,44 @@ BondBootstrap fit_bond_bootstrap(const std::vector<FitRun>& runs, bool fixed, do
     out.phi0_lo = quantile_sorted(phi0s, tail);
     out.phi0_hi = quantile_sorted(phi0s, 1 - tail);
   }
+  out.has_interval = true;
+  return out;
+}
+
+SlopeBootstrap fit_slope_bootstrap(const std::vector<FitRun>& runs, const BootstrapOptions& o) {
+  constexpr const char* who = "fit_slope_bootstrap";
+  const Pooled p = pool_runs(who, runs, o);
+  SlopeBootstrap out;
+  out.level = o.level;
+  out.runs = p.with.size();
+  out.points = p.points;
+  out.units = p.units.size();
+  out.n = p.bo.size();
+  out.slope_lo = out.slope_hi = nan;
+  check_pairs(who, p.bo, p.phi, 3, "for a line (2 parameters and 1 degree of freedom)");
+  if (std::all_of(p.bo.begin(), p.bo.end(), [&](double b) { return b == p.bo[0]; }))
+    throw std::invalid_argument(fmt::format(
+        "{}: all {} Bo_loc values equal {}: no spread in Bo_loc, so no slope can be fitted", who,
+        p.bo.size(), p.bo[0]));
+  double cov00 = 0, cov01 = 0, cov11 = 0, sumsq = 0;
+  gsl_fit_linear(p.bo.data(), 1, p.phi.data(), 1, p.bo.size(), &out.intercept, &out.slope, &cov00,
+                 &cov01, &cov11, &sumsq);
+  out.residual_rms = std::sqrt(sumsq / static_cast<double>(p.bo.size()));
+  out.why = too_few_units(p, o);
+  out.tail = 0.5 * (1 - o.level);
+  if (!out.why.empty()) return out;
+  const Lines lines = resample_lines(runs, p, false, 0.0, o);
+  out.resamples = lines.slope.size();
+  out.degenerate = lines.degenerate;
+  out.tail = bootstrap_tail(o, out.units, 2.0);
+  if (double(out.degenerate) > out.tail * double(out.resamples)) {
+    out.why = fmt::format("{} of {} resamples had no slope to fit (too few cells or one Bo_loc)",
+                          out.degenerate, out.resamples);
+    return out;
+  }
+  const std::vector<double> slopes = sorted_values(lines.slope);
+  out.slope_lo = quantile_sorted(slopes, out.tail);
+  out.slope_hi = quantile_sorted(slopes, 1 - out.tail);
   out.has_interval = true;
   return out;
 }

@@ -94,11 +94,34 @@ struct BondBootstrap {
   double tail = 0.025;              // the percentile of each end (expanded: smaller)
   double bo_c_lo = 0, bo_c_hi = 0;  // percentile interval (bo_c_hi may be +∞); NaN without
   double phi0_lo = 0, phi0_hi = 0;  // φ0 free: its percentile interval; fixed: φ0 itself
+  // Each resample's Bo_c in the order drawn (+∞: φ did not fall with Bo_loc; NaN: degenerate),
+  // so that two independent bootstraps can be combined (study/findings.hpp: Bo_c(fast) -
+  // Bo_c(slow)). Empty without resamples.
+  std::vector<double> bo_c_samples;
 };
 // Throws std::invalid_argument as fit_bond_free / fit_bond_fixed do for the pooled pairs, for runs
 // whose bo_local and phi differ in length, resamples = 0, or level outside (0, 1).
 BondBootstrap fit_bond_bootstrap(const std::vector<FitRun>& runs, bool phi0_fixed,
                                  double phi0 = 0.60, const BootstrapOptions& options = {});
+
+// The slope dφ/dBo_loc of the pooled pairs as a plain line φ = a + b Bo_loc (gsl_fit_linear), of
+// either sign (fit_bond_free refuses b >= 0, which is the answer a test of the sign needs), with
+// the percentile interval of the same bootstrap over runs (or points) as fit_bond_bootstrap: the
+// same units, RNG, seed, expansion (p = 2) and rules for degenerate resamples and too few units.
+// Throws std::invalid_argument for runs whose bo_local and phi differ in length, fewer than 3
+// pooled pairs, non-finite values, all Bo_loc equal, resamples = 0 or level outside (0, 1).
+struct SlopeBootstrap {
+  std::size_t n = 0;                            // pooled pairs
+  std::size_t runs = 0, points = 0, units = 0;  // as BondBootstrap
+  double slope = 0, intercept = 0, residual_rms = 0;  // the pooled least-squares line
+  bool has_interval = false;
+  std::string why;  // why there is no interval ("" when there is one)
+  std::size_t resamples = 0, degenerate = 0;
+  double level = 0.95, tail = 0.025;
+  double slope_lo = 0, slope_hi = 0;  // percentile interval; NaN without
+};
+SlopeBootstrap fit_slope_bootstrap(const std::vector<FitRun>& runs,
+                                   const BootstrapOptions& options = {});
 
 // The mean of x over samples with t >= t_from, and its standard error from `blocks` consecutive
 // block means (Flyvbjerg-Petersen: se = sd(block means) / sqrt(blocks)). The selected samples are

@@ -27,6 +27,7 @@ add_executable(wetdem_unit_tests
   unit/test_analysis.cpp
   unit/test_analysis_bootstrap.cpp
   unit/test_analysis_collapse.cpp
+  unit/test_findings.cpp
   unit/test_band_bulk.cpp
   unit/test_regime.cpp
   unit/test_accuracy.cpp

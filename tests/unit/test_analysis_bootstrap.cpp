@@ -7,6 +7,7 @@
 #include <gsl/gsl_rng.h>
 #include <gtest/gtest.h>
 
+#include <algorithm>
 #include <cmath>
 #include <cstdio>
 #include <limits>
@@ -191,6 +192,64 @@ TEST(AnalysisBootstrap, DataThatDoNotBoundBoCGiveAnOpenInterval) {
   EXPECT_TRUE(std::isinf(b.bo_c_hi));
   EXPECT_TRUE(std::isfinite(b.bo_c_lo));
   EXPECT_GT(b.bo_c_lo, 0);
+}
+
+TEST(AnalysisBootstrap, SamplesBehindTheBoCInterval) {
+  // bo_c_samples holds every resample in the order drawn; the interval's ends are its
+  // percentiles at the tail (type 7 between neighbouring order statistics).
+  auto rng = make_rng(6);
+  const std::vector<FitRun> runs = study(rng.get(), 8, 10, 80, 0.005, 0.005);
+  const BondBootstrap b = fit_bond_bootstrap(runs, false);
+  ASSERT_TRUE(b.has_interval) << b.why;
+  ASSERT_EQ(b.bo_c_samples.size(), b.resamples);
+  std::vector<double> v;
+  for (double x : b.bo_c_samples)
+    if (!std::isnan(x)) v.push_back(x);
+  EXPECT_EQ(v.size(), b.resamples - b.degenerate);
+  std::sort(v.begin(), v.end());
+  const double h = b.tail * double(v.size() - 1);
+  const auto k = static_cast<std::size_t>(std::floor(h));
+  EXPECT_GE(b.bo_c_lo, v[k]);
+  EXPECT_LE(b.bo_c_lo, v[k + 1]);
+  EXPECT_NEAR(b.bo_c_lo, v[k] + (h - double(k)) * (v[k + 1] - v[k]), 1e-12);
+}
+
+TEST(AnalysisBootstrap, SlopeOfEitherSignWithItsInterval) {
+  // Falling φ (Bo_c = 100, slope -0.006): the pooled slope is fit_bond_free's, and its bootstrap
+  // interval lies below 0 and contains the true slope (12 runs, the coverage study's set-up).
+  auto rng = make_rng(7);
+  const std::vector<FitRun> runs = study(rng.get(), 12, 15, 100, 0.01, 0.005);
+  std::vector<double> bo, phi;
+  for (const FitRun& r : runs)
+    bo.insert(bo.end(), r.bo_local.begin(), r.bo_local.end()),
+        phi.insert(phi.end(), r.phi.begin(), r.phi.end());
+  const SlopeBootstrap s = fit_slope_bootstrap(runs);
+  EXPECT_DOUBLE_EQ(s.slope, fit_bond_free(bo, phi).slope);
+  EXPECT_EQ(s.n, 180u);
+  EXPECT_EQ(s.runs, 12u);
+  ASSERT_TRUE(s.has_interval) << s.why;
+  EXPECT_LT(s.slope_hi, 0);
+  EXPECT_LT(s.slope_lo, -0.006);
+  EXPECT_GT(s.slope_hi, -0.006);
+  // The same resamples as the Bo_c bootstrap (same seed, units and expansion): each Bo_c sample
+  // is -intercept/slope of the same line, so the share of resamples with a slope >= 0 is the
+  // share without a critical Bo.
+  EXPECT_EQ(s.tail, fit_bond_bootstrap(runs, false).tail);
+  // Rising φ (slope +0.002, where fit_bond_bootstrap refuses): the interval lies above 0.
+  std::vector<FitRun> up = runs;
+  for (FitRun& r : up)
+    for (std::size_t i = 0; i < r.phi.size(); ++i)
+      r.phi[i] += 0.006 * r.bo_local[i] + 0.002 * r.bo_local[i];
+  EXPECT_THROW(fit_bond_bootstrap(up, false), std::invalid_argument);
+  const SlopeBootstrap u = fit_slope_bootstrap(up);
+  ASSERT_TRUE(u.has_interval) << u.why;
+  EXPECT_GT(u.slope_lo, 0);
+  EXPECT_NEAR(u.slope, s.slope + 0.008, 1e-12);  // adding a line to φ adds its slope
+  // Too few runs: the slope without an interval; one Bo_loc value: no slope at all.
+  const SlopeBootstrap few = fit_slope_bootstrap({runs[0], runs[5], runs[11]});
+  EXPECT_FALSE(few.has_interval);
+  EXPECT_NE(few.why.find("at least 5"), std::string::npos);
+  EXPECT_THROW(fit_slope_bootstrap({{"a", "p", {1, 1, 1}, {0.5, 0.4, 0.3}}}), std::invalid_argument);
 }
 
 TEST(AnalysisBootstrap, BadInputThrows) {

@@ -282,6 +282,44 @@ TEST(Report, FieldWindowOfAStoppedRun) {
   fs::remove_all(dir);
 }
 
+TEST(Report, FindingsTableFirstAndAsCsv) {
+  // The equal-Bo study of the first test (slow shear only): the findings table opens the page,
+  // findings.csv next to it holds every row (4 per-speed rows at each paper speed, 1 collapse
+  // group, 2 fast-against-slow, 2 Bo_c, the order: 14), each figure it names is a file there.
+  const StudyDir d(
+      {{"dry0000000000000", 0, 0, 2000, 0.016, 0.0, {0, 0.60, 0, 0.61, 0, 0.59}},
+       {"wet2000000000000", 8.564, 0.08, 2000, 0.016, 0.02, {8, 0.55, 9, 0.54, 10, 0.53}},
+       {"wet0850000000000", 8.564, 0.034, 850, 0.016, 0.021, {8, 0.56, 9, 0.54, 11, 0.52}}});
+  const ReportOutcome out = d.report();
+  EXPECT_EQ(out.findings_csv, (d.dir() / "report" / "findings.csv").string());
+  std::istringstream csv(read(out.findings_csv));
+  std::string line;
+  std::getline(csv, line);
+  EXPECT_EQ(line, "id,finding,paper,quantity,wetdem,value,lo,hi,n,verdict,reason,figure");
+  std::vector<std::string> ids;
+  while (std::getline(csv, line)) {
+    ids.push_back(line.substr(0, line.find(',')));
+    const std::string figure = line.substr(line.rfind(',') + 1);
+    if (figure.ends_with(".svg")) {
+      EXPECT_TRUE(fs::exists(d.dir() / "report" / figure)) << figure << " named by " << ids.back();
+    }
+  }
+  ASSERT_EQ(ids.size(), 14u);
+  EXPECT_EQ(ids[6], "collapse_V0.016_Bo8.564");
+  EXPECT_EQ(ids[0], "dry_flat_V0.016");
+  const std::string h = d.html();
+  const std::size_t table = h.find("<h2 id=\"findings\">");
+  ASSERT_NE(table, std::string::npos);
+  EXPECT_LT(table, h.find("<h2 id=\"area\">")) << "the findings come first";
+  for (const std::string& id : ids)
+    EXPECT_NE(h.find("<tr id=\"finding-" + id + "\">"), std::string::npos) << id;
+  // A row links the figure that shows it, which carries that id.
+  EXPECT_NE(h.find("<a href=\"#area_V0.016\">"), std::string::npos);
+  EXPECT_NE(h.find("<figure id=\"area_V0.016\">"), std::string::npos);
+  // The fast rows are not measured, and the missing data say so.
+  EXPECT_NE(h.find("finding dry_flat_V0.16 not measured: no run at this V"), std::string::npos);
+}
+
 TEST(Report, CatalogueStudyRecord) {
   const StudyDir d({});
   const Catalogue cat = Catalogue::open((d.dir() / "catalogue.sqlite").string());
