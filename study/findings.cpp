@@ -32,6 +32,11 @@ std::string with_interval(double x, double lo, double hi, std::size_t n, int dig
   return fmt::format("{} [{}, {}]", num(x, digits), num(lo, digits), num(hi, digits));
 }
 
+std::string runs_text(std::size_t n) { return fmt::format("{} run{}", n, n == 1 ? "" : "s"); }
+std::string heave_text(const ReplicaMean& h) {
+  return h.n ? with_interval(h.mean, h.lo, h.hi, h.n, 3) + " d_p" : std::string("not measured");
+}
+
 // The speed's tag in ids (the paper's speed when it stands for one: ids do not move with the
 // cluster mean) and in figure stems (the cluster mean, as the report names its figures).
 std::string id_of(const char* name, double v, double paper_v) {
@@ -148,8 +153,8 @@ MeanDifference welch_difference(const std::vector<double>& a, const std::vector<
 SlopeInterval weighted_slope(const std::vector<double>& x,
                              const std::vector<std::vector<double>>& replicas, double level) {
   if (x.size() != replicas.size())
-    throw std::invalid_argument(fmt::format("weighted_slope: {} x values but {} points",
-                                            x.size(), replicas.size()));
+    throw std::invalid_argument(
+        fmt::format("weighted_slope: {} x values but {} points", x.size(), replicas.size()));
   SlopeInterval s;
   s.slope = s.se = s.lo = s.hi = s.chi2_per_dof = nan;
   std::vector<double> px, py, pvar;
@@ -166,9 +171,10 @@ SlopeInterval weighted_slope(const std::vector<double>& x,
   s.points = px.size();
   const std::set<double> distinct(px.begin(), px.end());
   if (s.points < 3 || distinct.size() < 3) {
-    s.why = fmt::format("{} points at {} different values, at least 3 are needed for a slope "
-                        "with an interval",
-                        s.points, distinct.size());
+    s.why = fmt::format(
+        "{} points at {} different values, at least 3 are needed for a slope "
+        "with an interval",
+        s.points, distinct.size());
     return s;
   }
   const double pooled = within_dof > 0 ? within / within_dof : nan;
@@ -264,8 +270,8 @@ Finding dry_flat_finding(double v, double paper_v, const std::vector<FindingRun>
   const ReplicaMean h = replica_mean(values(dry, [](const FindingRun& r) { return r.heave_dp; }));
   if (a.n == 0) return not_measured(f, "no dry run has a stationary A/A0 (no series)");
   f.value = a.mean, f.lo = a.lo, f.hi = a.hi, f.n = a.n;
-  f.wetdem = fmt::format("A/A0 {}; heave {} d_p", with_interval(a.mean, a.lo, a.hi, a.n, 5),
-                         h.n ? with_interval(h.mean, h.lo, h.hi, h.n, 3) : "not measured");
+  f.wetdem =
+      fmt::format("A/A0 {}; heave {}", with_interval(a.mean, a.lo, a.hi, a.n, 5), heave_text(h));
   const Against ia = against(a.lo, a.hi, 1 - kDryAreaTolerance, 1 + kDryAreaTolerance);
   const Against ih = against(h.lo, h.hi, -kDryHeaveTolerance, kDryHeaveTolerance);
   const std::string bands = fmt::format("A/A0 band 1 ± {:g}, heave band ± {:g} d_p",
@@ -298,7 +304,8 @@ Finding cohesive_band_finding(double v, double paper_v, const std::vector<Findin
   f.figure = stem("regime_width", v);
   const std::vector<const FindingRun*> wet = most_cohesive(runs);
   if (wet.empty())
-    return not_measured(f, std::isfinite(v) ? "no cohesive run done at this V" : "no run at this V");
+    return not_measured(f,
+                        std::isfinite(v) ? "no cohesive run done at this V" : "no run at this V");
   const ReplicaMean h = replica_mean(values(wet, [](const FindingRun& r) { return r.heave_dp; }));
   f.value = h.mean, f.lo = h.lo, f.hi = h.hi, f.n = wet.size();
   std::size_t band = 0, blocks = 0, widening = 0;
@@ -312,10 +319,10 @@ Finding cohesive_band_finding(double v, double paper_v, const std::vector<Findin
                            : r->regime == 0 ? "undetermined"
                                             : "no regime");
   }
-  f.wetdem = fmt::format("Bo {:.4g}: {} of {} runs band ({}), {} widening upward (W_top > W_mid); "
-                         "heave {} d_p",
-                         wet.front()->bond, band, wet.size(), regimes, widening,
-                         h.n ? with_interval(h.mean, h.lo, h.hi, h.n, 3) : "not measured");
+  f.wetdem = fmt::format(
+      "Bo {:.4g}: {} of {} band ({}), {} widening upward (W_top > W_mid); "
+      "heave {}",
+      wet.front()->bond, band, runs_text(wet.size()), regimes, widening, heave_text(h));
   if (blocks > 0) {
     f.verdict = Verdict::not_reproduced;
     f.reason = fmt::format("{} of {} runs at Bo {:.4g} form rigid blocks", blocks, wet.size(),
@@ -328,12 +335,14 @@ Finding cohesive_band_finding(double v, double paper_v, const std::vector<Findin
     f.reason = "every run shears in a band that widens upward, and the heave interval is above 0";
   } else {
     f.verdict = Verdict::inconclusive;
-    f.reason = band < wet.size()       ? fmt::format("{} of {} runs not in the band regime "
-                                                     "(undetermined or not measured)",
-                                                     wet.size() - band, wet.size())
+    f.reason = band < wet.size() ? fmt::format(
+                                       "{} of {} runs not in the band regime "
+                                       "(undetermined or not measured)",
+                                       wet.size() - band, wet.size())
                : widening < wet.size() ? fmt::format("{} of {} runs' band does not widen upward",
                                                      wet.size() - widening, wet.size())
-               : !h.has_interval()     ? fmt::format("{} run(s) with a heave: no interval", h.n)
+               : h.n == 0              ? "no run has a heave (no regime measurement, or no flanks)"
+               : !h.has_interval()     ? "1 run with a heave: no interval"
                                        : "the heave interval includes 0";
   }
   return f;
@@ -343,11 +352,10 @@ Finding area_gamma_finding(double v, double paper_v, const std::vector<FindingRu
   Finding f;
   f.id = id_of("area_gamma", v, paper_v);
   f.number = 3;
-  f.paper = fmt::format(
-      "{}: A/A0 rises with γ and plateaus{}", speed_text(v, paper_v),
-      std::isfinite(paper_v) && paper_v == kPaperSlowV
-          ? fmt::format(" after ≈ {:g} s", kPaperPlateauTime)
-          : std::string());
+  f.paper = fmt::format("{}: A/A0 rises with γ and plateaus{}", speed_text(v, paper_v),
+                        std::isfinite(paper_v) && paper_v == kPaperSlowV
+                            ? fmt::format(" after ≈ {:g} s", kPaperPlateauTime)
+                            : std::string());
   f.quantity = "slope d(A/A0)/dγ (m/N) of the points' mean stationary A/A0 (95 % interval)";
   f.figure = stem("area", v);
   const std::vector<const FindingRun*> done = done_runs(runs);
@@ -386,12 +394,12 @@ Finding area_gamma_finding(double v, double paper_v, const std::vector<FindingRu
     return f;
   }
   f.value = s.slope, f.lo = s.lo, f.hi = s.hi, f.n = s.runs;
-  f.wetdem = fmt::format("slope {} m/N over {} points at ρp = {:g} ({}); {}",
-                         with_interval(s.slope, s.lo, s.hi, s.runs, 3), s.points, rho,
-                         s.weighted ? fmt::format("weighted by the replica variance, χ²/dof {:.2g}",
-                                                  s.chi2_per_dof)
-                                    : "unweighted: no point has replicas",
-                         plateau_text);
+  f.wetdem = fmt::format(
+      "slope {} m/N over {} points at ρp = {:g} ({}); {}",
+      with_interval(s.slope, s.lo, s.hi, s.runs, 3), s.points, rho,
+      s.weighted ? fmt::format("weighted by the replica variance, χ²/dof {:.2g}", s.chi2_per_dof)
+                 : "unweighted: no point has replicas",
+      plateau_text);
   f.verdict = sign_verdict(s.lo, s.hi, Verdict::reproduced, Verdict::not_reproduced);
   f.reason = f.verdict == Verdict::reproduced       ? "the slope's interval lies above 0"
              : f.verdict == Verdict::not_reproduced ? "the slope's interval lies below 0"
@@ -438,8 +446,8 @@ Finding fast_dilation_finding(double slow_v, double fast_v, const std::vector<Fi
   f.quantity = "dry stationary A/A0, fast minus slow (Welch 95 % interval)";
   f.figure = stem("area", fast_v);
   if (!std::isfinite(slow_v) || !std::isfinite(fast_v))
-    return not_measured(f, fmt::format("no runs at the {} speed",
-                                       std::isfinite(slow_v) ? "fast" : "slow"));
+    return not_measured(
+        f, fmt::format("no runs at the {} speed", std::isfinite(slow_v) ? "fast" : "slow"));
   auto dry = [](const std::vector<FindingRun>& runs) {
     std::vector<double> a;
     for (const FindingRun* r : done_runs(runs))
@@ -452,8 +460,9 @@ Finding fast_dilation_finding(double slow_v, double fast_v, const std::vector<Fi
                                        a.empty() ? "fast" : "slow"));
   const MeanDifference d = welch_difference(a, b);
   f.value = d.diff, f.lo = d.lo, f.hi = d.hi, f.n = d.n_a + d.n_b;
-  f.wetdem = fmt::format("{} (fast {:.5g}, {} runs; slow {:.5g}, {} runs{})",
-                         with_interval(d.diff, d.lo, d.hi, 0, 3), d.mean_a, d.n_a, d.mean_b, d.n_b,
+  f.wetdem = fmt::format("{} (fast {:.5g}, {}; slow {:.5g}, {}{})",
+                         with_interval(d.diff, d.lo, d.hi, 0, 3), d.mean_a, runs_text(d.n_a),
+                         d.mean_b, runs_text(d.n_b),
                          d.pooled ? "; a single run takes the other side's variance" : "");
   if (!d.has_interval()) {
     f.verdict = Verdict::inconclusive;
@@ -472,13 +481,14 @@ Finding fast_heave_finding(double slow_v, double fast_v, const std::vector<Findi
   Finding f;
   f.id = "fast_heave";
   f.number = 5;
-  f.paper = fmt::format("fast shear ({:g} m/s) heaves the cohesive surface less than slow ({:g} m/s)",
-                        kPaperFastV, kPaperSlowV);
+  f.paper =
+      fmt::format("fast shear ({:g} m/s) heaves the cohesive surface less than slow ({:g} m/s)",
+                  kPaperFastV, kPaperSlowV);
   f.quantity = "heave (d_p) at the largest Bo run at both speeds, fast minus slow (Welch 95 %)";
   f.figure = stem("regime_surface", fast_v);
   if (!std::isfinite(slow_v) || !std::isfinite(fast_v))
-    return not_measured(f, fmt::format("no runs at the {} speed",
-                                       std::isfinite(slow_v) ? "fast" : "slow"));
+    return not_measured(
+        f, fmt::format("no runs at the {} speed", std::isfinite(slow_v) ? "fast" : "slow"));
   // The largest Bo > 0 that both speeds ran (to kEqualBoTolerance).
   std::vector<double> bonds;
   std::vector<const FindingRun*> all;
@@ -502,9 +512,9 @@ Finding fast_heave_finding(double slow_v, double fast_v, const std::vector<Findi
                                        common->mean, a.empty() ? "fast" : "slow"));
   const MeanDifference d = welch_difference(a, b);
   f.value = d.diff, f.lo = d.lo, f.hi = d.hi, f.n = d.n_a + d.n_b;
-  f.wetdem = fmt::format("Bo ≈ {:.4g}: {} d_p (fast {:.3g}, {} runs; slow {:.3g}, {} runs{})",
-                         common->mean, with_interval(d.diff, d.lo, d.hi, 0, 3), d.mean_a, d.n_a,
-                         d.mean_b, d.n_b,
+  f.wetdem = fmt::format("Bo ≈ {:.4g}: {} d_p (fast {:.3g}, {}; slow {:.3g}, {}{})", common->mean,
+                         with_interval(d.diff, d.lo, d.hi, 0, 3), d.mean_a, runs_text(d.n_a),
+                         d.mean_b, runs_text(d.n_b),
                          d.pooled ? "; a single run takes the other side's variance" : "");
   if (!d.has_interval()) {
     f.verdict = Verdict::inconclusive;
@@ -594,9 +604,10 @@ Finding bo_c_finding(double v, double paper_v, const std::vector<FindingRun>& ru
     f.reason = fmt::format("the interval excludes {:.2f}", paper);
   } else if (std::isinf(b.bo_c_hi)) {
     f.verdict = Verdict::inconclusive;
-    f.reason = fmt::format("the interval contains {:.2f} but is open upwards: the data do not "
-                           "bound Bo_c",
-                           paper);
+    f.reason = fmt::format(
+        "the interval contains {:.2f} but is open upwards: the data do not "
+        "bound Bo_c",
+        paper);
   } else {
     f.verdict = Verdict::reproduced;
     f.reason = fmt::format("the finite interval contains {:.2f}", paper);
@@ -614,8 +625,8 @@ Finding bo_c_order_finding(double slow_v, double fast_v, const std::vector<Findi
   f.quantity = "Bo_c(fast) − Bo_c(slow), φ0 free (paired bootstrap 95 % interval)";
   f.figure = "#fit";
   if (!std::isfinite(slow_v) || !std::isfinite(fast_v))
-    return not_measured(f, fmt::format("no runs at the {} speed",
-                                       std::isfinite(slow_v) ? "fast" : "slow"));
+    return not_measured(
+        f, fmt::format("no runs at the {} speed", std::isfinite(slow_v) ? "fast" : "slow"));
   BootstrapOptions fast_options = options;
   fast_options.seed = options.seed + 1;  // independent of the slow resamples
   BondBootstrap bs, bf;
@@ -631,12 +642,11 @@ Finding bo_c_order_finding(double slow_v, double fast_v, const std::vector<Findi
   }
   const BoCDifference d = bo_c_difference(bs, bf);
   f.value = bf.fit.bo_c - bs.fit.bo_c, f.lo = d.lo, f.hi = d.hi, f.n = bs.runs + bf.runs;
-  f.wetdem = fmt::format("{} (slow {:.4g}, fast {:.4g}){}",
-                         with_interval(f.value, d.lo, d.hi, 0), bs.fit.bo_c, bf.fit.bo_c,
-                         d.has_interval
-                             ? fmt::format("; slow below fast in {} of {} resamples", d.slow_below,
-                                           d.resamples)
-                             : std::string());
+  f.wetdem = fmt::format("{} (slow {:.4g}, fast {:.4g}){}", with_interval(f.value, d.lo, d.hi, 0),
+                         bs.fit.bo_c, bf.fit.bo_c,
+                         d.has_interval ? fmt::format("; slow below fast in {} of {} resamples",
+                                                      d.slow_below, d.resamples)
+                                        : std::string());
   if (!d.has_interval) {
     f.verdict = Verdict::inconclusive;
     f.reason = "no interval: " + d.why;
@@ -653,9 +663,10 @@ Finding bo_c_order_finding(double slow_v, double fast_v, const std::vector<Findi
                            d.resamples - d.fast_below, d.resamples, d.tail);
   } else {
     f.verdict = Verdict::inconclusive;
-    f.reason = fmt::format("neither order holds beyond the tail {:.3g} ({} of {} resamples slow "
-                           "below fast, {} undetermined)",
-                           d.tail, d.slow_below, d.resamples, d.undetermined);
+    f.reason = fmt::format(
+        "neither order holds beyond the tail {:.3g} ({} of {} resamples slow "
+        "below fast, {} undetermined)",
+        d.tail, d.slow_below, d.resamples, d.undetermined);
   }
   return f;
 }
@@ -718,13 +729,13 @@ std::string findings_csv(const std::vector<Finding>& findings) {
   };
   std::string out = "id,finding,paper,quantity,wetdem,value,lo,hi,n,verdict,reason,figure\n";
   for (const Finding& f : findings) {
-    const std::string figure = f.figure.empty()        ? std::string()
+    const std::string figure = f.figure.empty()          ? std::string()
                                : f.figure.front() == '#' ? "report.html" + f.figure
                                                          : f.figure + ".svg";
-    out += fmt::format("{},{},{},{},{},{},{},{},{},{},{},{}\n", field(f.id), f.number,
-                       field(f.paper), field(f.quantity), field(f.wetdem), number(f.value),
-                       number(f.lo), number(f.hi), f.n, field(verdict_name(f.verdict)),
-                       field(f.reason), field(figure));
+    out +=
+        fmt::format("{},{},{},{},{},{},{},{},{},{},{},{}\n", field(f.id), f.number, field(f.paper),
+                    field(f.quantity), field(f.wetdem), number(f.value), number(f.lo), number(f.hi),
+                    f.n, field(verdict_name(f.verdict)), field(f.reason), field(figure));
   }
   return out;
 }

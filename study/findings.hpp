@@ -102,7 +102,7 @@ struct FindingRun {
   double heave_dp = std::numeric_limits<double>::quiet_NaN();
   double width_top_dp = std::numeric_limits<double>::quiet_NaN();  // band_width_top_dp
   double width_mid_dp = std::numeric_limits<double>::quiet_NaN();  // band_width_mid_dp
-  double regime = std::numeric_limits<double>::quiet_NaN();        // 0 undetermined, 1 band, 2 blocks
+  double regime = std::numeric_limits<double>::quiet_NaN();  // 0 undetermined, 1 band, 2 blocks
   double stationary_time = std::numeric_limits<double>::quiet_NaN();  // s
   std::vector<double> bo_local, phi;  // the band's bulk pairs (study/results.hpp band_fit_pairs)
 };

@@ -7,6 +7,8 @@
 #  - headless Chromium renders it to a non-empty PNG with exit 0 (skipped, saying so, without
 #    chromium);
 #  - the content: the paper's Bo_c values next to ours, the study file's text, every run;
+#  - findings.csv next to the page: every finding row, its verdict, the figures it names exist;
+#    the page opens with the findings table;
 #  - without rsvg-convert on PATH the report is still written and says that PNGs were skipped;
 #  - a run that is not done is shown as missing, not left out;
 #  - a directory without a catalogue is exit 2.
@@ -89,6 +91,47 @@ fi
 grep -q 'no two runs of this study' "$HTML" && grep -q 'No verdict' "$HTML" &&
   ok "equal-Bo comparison and collapse check say why they are empty (no equal-Bo pair in the CI study)" ||
   bad "equal-Bo / collapse sections"
+
+# --- the findings table (study/findings.hpp): findings.csv next to the page, every row ----------
+# The CI study has one dry and one cohesive run at each speed, so the rows' verdicts follow from
+# its shape: one run per side has no interval (inconclusive), two γ are no slope (not measured),
+# no equal-Bo pair (not measured), two runs per speed are fewer than a bootstrap needs.
+if python3 - "$R" <<'PY'
+import csv, os, sys
+r = sys.argv[1]
+rows = list(csv.DictReader(open(os.path.join(r, "findings.csv"), encoding="utf-8")))
+head = "id,finding,paper,quantity,wetdem,value,lo,hi,n,verdict,reason,figure".split(",")
+fails = []
+if list(rows[0].keys()) != head: fails.append("header %s" % list(rows[0].keys()))
+ids = [x["id"] for x in rows]
+want = ["dry_flat_V0.016", "dry_flat_V0.16", "cohesive_band_V0.016", "cohesive_band_V0.16",
+        "area_gamma_V0.016", "area_gamma_V0.16", "collapse", "fast_dilation", "fast_heave",
+        "phi_bo_V0.016", "phi_bo_V0.16", "bo_c_V0.016", "bo_c_V0.16", "bo_c_order"]
+if ids != want: fails.append("ids %s" % ids)
+for x in rows:
+    if x["verdict"] not in ("reproduced", "not reproduced", "inconclusive", "not measured"):
+        fails.append("%s: verdict %r" % (x["id"], x["verdict"]))
+    if not x["reason"]: fails.append("%s: no reason" % x["id"])
+    f = x["figure"]
+    if f.endswith(".svg") and not os.path.getsize(os.path.join(r, f)): fails.append("%s: %s" % (x["id"], f))
+    if f.startswith("report.html#"):
+        if ('id="%s"' % f.split("#")[1]) not in open(os.path.join(r, "report.html"), encoding="utf-8").read():
+            fails.append("%s: no anchor %s" % (x["id"], f))
+v = {x["id"]: x["verdict"] for x in rows}
+expect = {"dry_flat_V0.016": "inconclusive", "dry_flat_V0.16": "inconclusive",
+          "area_gamma_V0.016": "not measured", "collapse": "not measured",
+          "fast_dilation": "inconclusive", "bo_c_V0.016": "inconclusive", "bo_c_order": "inconclusive"}
+for k, e in expect.items():
+    if v.get(k) != e: fails.append("%s: %s, expected %s" % (k, v.get(k), e))
+if float(rows[0]["value"]) <= 0 or rows[0]["n"] != "1": fails.append("dry_flat_V0.016: value %s n %s" % (rows[0]["value"], rows[0]["n"]))
+print("; ".join(fails))
+sys.exit(1 if fails else 0)
+PY
+then ok "findings.csv: all 14 rows, verdicts as the CI study's shape implies, every figure named is there"
+else bad "findings.csv (above)"; fi
+n_rows=$(grep -c '<tr id="finding-' "$HTML")
+[ "$n_rows" -eq 14 ] && [ "$(grep -n '<h2 id="findings">' "$HTML" | cut -d: -f1)" -lt "$(grep -n '<h2 id="area">' "$HTML" | cut -d: -f1)" ] &&
+  ok "the report opens with the findings table (14 rows)" || bad "findings table: $n_rows rows"
 
 # --- headless Chromium renders the page ----------------------------------------------------------
 if command -v chromium >/dev/null 2>&1; then

@@ -141,7 +141,8 @@ TEST(FindingsStatistics, BoCDifferenceCountsInfinitiesAndDegenerateResamples) {
 // ---- Row 1: the dry surface ----
 
 TEST(Findings, DryAreaNearOneIsReproducedAndTwoPercentLowIsNot) {
-  const std::vector<FindingRun> flat{run("a", 0.016, 0, 0.9991, 0.05), run("b", 0.016, 0, 0.9989, -0.1),
+  const std::vector<FindingRun> flat{run("a", 0.016, 0, 0.9991, 0.05),
+                                     run("b", 0.016, 0, 0.9989, -0.1),
                                      run("c", 0.016, 0, 0.9993, 0.0)};
   const Finding f = dry_flat_finding(0.016, kPaperSlowV, flat);
   EXPECT_EQ(f.verdict, Verdict::reproduced) << f.reason;
@@ -232,7 +233,7 @@ TEST(Findings, AreaAgainstGammaTakesEachVerdict) {
   EXPECT_EQ(up.verdict, Verdict::reproduced) << up.reason;
   EXPECT_NEAR(up.value, 0.1, 0.01);
   EXPECT_EQ(up.n, 18u);
-  EXPECT_NE(up.wetdem.find("plateau after 10 [") , std::string::npos)
+  EXPECT_NE(up.wetdem.find("plateau after 10 ["), std::string::npos)
       << "the cohesive runs' mean stationary_time (9, 10, 11 s): " << up.wetdem;
   EXPECT_NE(up.paper.find("after ≈ 10 s"), std::string::npos);
   // Flat under noise 0.005: the slope's se = (0.005/√3) / √Σ(γ - γ̄)² = 0.0029 / √0.016 = 0.023,
@@ -256,8 +257,8 @@ TEST(Findings, AreaAgainstGammaTakesEachVerdict) {
   EXPECT_EQ(partner.verdict, Verdict::reproduced) << partner.wetdem;
   EXPECT_EQ(partner.n, 18u);
   // Two γ only: not measured, and why.
-  const Finding two = area_gamma_finding(
-      0.016, kPaperSlowV, {run("a", 0.016, 0, 1.0), run("b", 0.016, 0.08, 1.01)});
+  const Finding two = area_gamma_finding(0.016, kPaperSlowV,
+                                         {run("a", 0.016, 0, 1.0), run("b", 0.016, 0.08, 1.01)});
   EXPECT_EQ(two.verdict, Verdict::not_measured);
   EXPECT_NE(two.reason.find("at least 3"), std::string::npos) << two.reason;
 }
@@ -345,7 +346,8 @@ std::vector<FindingRun> band_study(double v, double phi0, double slope, double s
 }
 
 TEST(Findings, PhiAgainstBoLocalFallsRisesOrIsFlat) {
-  const Finding down = phi_bo_finding(0.016, kPaperSlowV, band_study(0.016, 0.6, -0.6 / 80.58, 0.01, 11));
+  const Finding down =
+      phi_bo_finding(0.016, kPaperSlowV, band_study(0.016, 0.6, -0.6 / 80.58, 0.01, 11));
   EXPECT_EQ(down.verdict, Verdict::reproduced) << down.wetdem;
   EXPECT_NEAR(down.value, -0.6 / 80.58, 0.001);
   EXPECT_EQ(down.n, 12u);
@@ -356,7 +358,8 @@ TEST(Findings, PhiAgainstBoLocalFallsRisesOrIsFlat) {
   const Finding flat = phi_bo_finding(0.016, kPaperSlowV, band_study(0.016, 0.55, 0, 0.03, 13));
   EXPECT_EQ(flat.verdict, Verdict::inconclusive) << flat.wetdem;
   // Four runs: a slope, no interval.
-  const Finding few = phi_bo_finding(0.016, kPaperSlowV, band_study(0.016, 0.6, -0.0075, 0.01, 14, 4));
+  const Finding few =
+      phi_bo_finding(0.016, kPaperSlowV, band_study(0.016, 0.6, -0.0075, 0.01, 14, 4));
   EXPECT_EQ(few.verdict, Verdict::inconclusive);
   EXPECT_NE(few.reason.find("at least 5"), std::string::npos) << few.reason;
   // No pairs: not measured.
@@ -365,21 +368,25 @@ TEST(Findings, PhiAgainstBoLocalFallsRisesOrIsFlat) {
 }
 
 TEST(Findings, BoCIntervalContainingThePapersValueOrExcludingIt) {
-  const Finding at = bo_c_finding(0.016, kPaperSlowV, band_study(0.016, 0.6, -0.6 / 80.58, 0.01, 21));
+  const Finding at =
+      bo_c_finding(0.016, kPaperSlowV, band_study(0.016, 0.6, -0.6 / 80.58, 0.01, 21));
   EXPECT_EQ(at.verdict, Verdict::reproduced) << at.wetdem;
   EXPECT_LT(at.lo, kPaperBoCSlow);
   EXPECT_GT(at.hi, kPaperBoCSlow);
   EXPECT_TRUE(std::isfinite(at.hi));
-  const Finding far = bo_c_finding(0.016, kPaperSlowV, band_study(0.016, 0.6, -0.6 / 200, 0.01, 22));
+  const Finding far =
+      bo_c_finding(0.016, kPaperSlowV, band_study(0.016, 0.6, -0.6 / 200, 0.01, 22));
   EXPECT_EQ(far.verdict, Verdict::not_reproduced) << far.wetdem;
   EXPECT_GT(far.lo, kPaperBoCSlow);
   // At the fast speed the paper's value is 159.11.
-  const Finding fast = bo_c_finding(0.16, kPaperFastV, band_study(0.16, 0.6, -0.6 / 159.11, 0.01, 23));
+  const Finding fast =
+      bo_c_finding(0.16, kPaperFastV, band_study(0.16, 0.6, -0.6 / 159.11, 0.01, 23));
   EXPECT_EQ(fast.verdict, Verdict::reproduced) << fast.wetdem;
   EXPECT_EQ(fast.id, "bo_c_V0.16");
   // Open upwards with the paper's value inside: φ barely falls (Bo_c = 300) under run offsets
   // of sd 0.15 over 6 runs, so resamples reach both a slope >= 0 and one below -0.6/80.58.
-  const Finding open = bo_c_finding(0.016, kPaperSlowV, band_study(0.016, 0.6, -0.6 / 300, 0.15, 24, 6));
+  const Finding open =
+      bo_c_finding(0.016, kPaperSlowV, band_study(0.016, 0.6, -0.6 / 300, 0.15, 24, 6));
   EXPECT_TRUE(std::isinf(open.hi)) << open.wetdem;
   EXPECT_LT(open.lo, kPaperBoCSlow) << open.wetdem;
   EXPECT_EQ(open.verdict, Verdict::inconclusive) << open.wetdem;
@@ -414,11 +421,20 @@ TEST(Findings, EveryRowIsThereAndTheCsvReadsBack) {
   const std::vector<Finding> f = study_findings(runs, {});
   std::vector<std::string> ids;
   for (const Finding& x : f) ids.push_back(x.id);
-  const std::vector<std::string> expected{
-      "dry_flat_V0.016", "dry_flat_V0.16",    "cohesive_band_V0.016", "cohesive_band_V0.16",
-      "area_gamma_V0.016", "area_gamma_V0.16", "collapse",           "fast_dilation",
-      "fast_heave",      "phi_bo_V0.016",     "phi_bo_V0.16",        "bo_c_V0.016",
-      "bo_c_V0.16",      "bo_c_order"};
+  const std::vector<std::string> expected{"dry_flat_V0.016",
+                                          "dry_flat_V0.16",
+                                          "cohesive_band_V0.016",
+                                          "cohesive_band_V0.16",
+                                          "area_gamma_V0.016",
+                                          "area_gamma_V0.16",
+                                          "collapse",
+                                          "fast_dilation",
+                                          "fast_heave",
+                                          "phi_bo_V0.016",
+                                          "phi_bo_V0.16",
+                                          "bo_c_V0.016",
+                                          "bo_c_V0.16",
+                                          "bo_c_order"};
   EXPECT_EQ(ids, expected);
   for (const Finding& x : f)
     if (x.id.ends_with("V0.16") || x.id.starts_with("fast") || x.id == "bo_c_order") {
