@@ -25,10 +25,11 @@ fingerprint() {
     "$WETDEM" export "$h5" "$d"
   done
 }
-# The results CSV without the columns that depend on the machine's speed.
+# The results CSV without the columns that depend on the machine: its speed, and the host of a
+# run's last attempt (a run resumed on another machine records that one).
 physics_results() {
   "$WETDEM" study results "$1" |
-    awk -F, 'NR == 1 { for (i = 1; i <= NF; i++) keep[i] = ($i !~ /wall_seconds|particle_steps_per_second/) }
+    awk -F, 'NR == 1 { for (i = 1; i <= NF; i++) keep[i] = ($i !~ /wall_seconds|particle_steps_per_second|^host$/) }
              { line = ""; for (i = 1; i <= NF; i++) if (keep[i]) line = line $i ","; print line }'
 }
 status_count() {  # how many runs of `study status DIR` are in state $2
