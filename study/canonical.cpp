@@ -165,6 +165,9 @@ std::string canonical_scene(const Scene& s) {
     w.number("cell.deposition.until_rms_speed", c.until_rms_speed);
     w.number("cell.deposition.until_height_drift", c.until_height_drift);
     w.number("cell.deposition.dt", c.deposition_dt);
+    // Written only when set: a wet-poured bed (the default, and every run before the key) keeps
+    // its id.
+    if (c.deposition_dry) w.line("cell.deposition.dry", "true");
   } else {
     w.line("cell", "none");
     write_particles(w, s);

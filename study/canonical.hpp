@@ -22,7 +22,8 @@
 //   which the run records as provenance.
 //
 // kCanonicalVersion is the first line; a deliberate change of the form must increase it (and
-// changes every id).
+// changes every id). A key added later whose line is written only when it differs from the
+// behaviour before it (cell.deposition.dry = true) extends the form without changing old ids.
 #include <cstdint>
 #include <string>
 #include <string_view>

@@ -972,6 +972,20 @@ v_shear = [0.016, 0.16]
   }
 }
 
+// A dry-poured bed is other physics (engine/scene.hpp CellSpec::deposition_dry): its own id.
+// The default writes no line, so a wet-poured scene keeps the id it had before the key existed.
+TEST(Canonical, DryPouringIsPartOfTheIdAndTheDefaultKeepsOldIds) {
+  const std::string base = std::string(WETDEM_SOURCE_DIR) + "/configs/ci.toml";
+  const Scene wet = load_scene(base, {});
+  const Scene wet_explicit = load_scene(base, {"cell.deposition.dry=false"});
+  const Scene dry = load_scene(base, {"cell.deposition.dry=true"});
+  EXPECT_EQ(canonical_scene(wet).find("cell.deposition.dry"), std::string::npos);
+  EXPECT_EQ(run_id(wet), run_id(wet_explicit));
+  EXPECT_NE(canonical_scene(dry).find("cell.deposition.dry = true"), std::string::npos);
+  EXPECT_NE(run_id(dry), run_id(wet));
+  EXPECT_EQ(run_id(parse_scene(dry.text, "scene.toml")), run_id(dry));  // through the stored text
+}
+
 TEST(Canonical, FloatsAreShortestRoundTrip) {
   const Scene s = load_scene(ci_scene(), {"simulation.duration=0.30000000000000004",
                                           "simulation.gravity=[-0.0, 0, -9.81]"});
