@@ -1,7 +1,7 @@
 #!/usr/bin/env bash
 # Installs what is missing, builds, and runs the main job: the demo study
-# (configs/studies/demo.toml: every gamma of the paper at both shear speeds plus the equal-Bond
-# pair, 14 runs on a reduced cell, sized for under 30 minutes on 2 cores) with the study manager,
+# (configs/studies/demo.toml: the dry bed, two gammas and an equal-Bond partner at the fast shear,
+# 4 runs on the reference cell, sized for under 30 minutes on 2 cores) with the study manager,
 # then its report. Interrupted, the same command resumes where it stopped; a second call finds
 # every run done and only rewrites the report.
 set -euo pipefail
