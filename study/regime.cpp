@@ -361,6 +361,7 @@ void measure_heave(RegimeAnalysis& a, const std::vector<double>& strip_y,
     throw std::invalid_argument(fmt::format(
         "measure_heave: {} strips and {} samples but {} profile values", ns, t.size(), z_surf.size()));
   a.heave = Heave{};
+  a.heap = Heap{};
   // The samples: those inside [t0, t1] (to rounding), else the last one.
   const double eps = 1e-9 * std::max({1.0, std::abs(t0), std::abs(t1)});
   std::vector<std::size_t> samples;
@@ -376,25 +377,27 @@ void measure_heave(RegimeAnalysis& a, const std::vector<double>& strip_y,
       if (std::isfinite(z_surf[s * ns + j])) sum += z_surf[s * ns + j], ++n;
     if (n > 0) a.z_surf[j] = sum / n;
   }
-  a.heave.samples = static_cast<int>(samples.size());
+  a.heave.samples = a.heap.samples = static_cast<int>(samples.size());
   if (samples.empty()) {
-    a.heave.why = "no surface samples";
+    a.heave.why = a.heap.why = "no surface samples";
     return;
   }
   if (a.top < 0) {
-    a.heave.why = "no fitted band height to measure it over";
+    a.heave.why = a.heap.why = "no fitted band height to measure it over";
     return;
   }
   const double d = a.d_p, y_c = a.rows[static_cast<std::size_t>(a.top)].y_c;
   const double w = a.rows[static_cast<std::size_t>(a.top)].w;
   const double h = strip_y[1] - strip_y[0];
   const double lo = strip_y.front() - 0.5 * h, hi = strip_y.back() + 0.5 * h;
-  std::vector<std::size_t> band, flank;
+  const double central = kHeapCentralFraction * (hi - lo);  // L_y / 4
+  std::vector<std::size_t> band, flank, inner, outer;
   for (std::size_t j = 0; j < ns; ++j) {
     const double dist = std::abs(strip_y[j] - y_c);
+    const bool profiled = strip_y[j] >= lo + 2 * d && strip_y[j] <= hi - 2 * d;
     if (dist <= std::max(w, d)) band.push_back(j);
-    if (dist >= 2 * w + 2 * d && strip_y[j] >= lo + 2 * d && strip_y[j] <= hi - 2 * d)
-      flank.push_back(j);
+    if (dist >= 2 * w + 2 * d && profiled) flank.push_back(j);
+    if (profiled) (dist <= central ? inner : outer).push_back(j);
   }
   if (band.size() < 2) {  // the two strips nearest y_c
     std::vector<std::size_t> order(ns);
@@ -404,6 +407,26 @@ void measure_heave(RegimeAnalysis& a, const std::vector<double>& strip_y,
     });
     band.assign(order.begin(), order.begin() + 2);
   }
+  // The difference of the mean z_surf over `in` and over `out` in each sample, block-averaged;
+  // nullopt when no sample has both.
+  auto difference = [&](const std::vector<std::size_t>& in, const std::vector<std::size_t>& out)
+      -> std::optional<std::pair<StationaryValue, int>> {
+    std::vector<double> ts, hs;
+    for (std::size_t s : samples) {
+      auto mean_over = [&](const std::vector<std::size_t>& strips) {
+        double sum = 0;
+        int n = 0;
+        for (std::size_t j : strips)
+          if (std::isfinite(z_surf[s * ns + j])) sum += z_surf[s * ns + j], ++n;
+        return n > 0 ? sum / n : kNaN;
+      };
+      const double v = mean_over(in) - mean_over(out);
+      if (std::isfinite(v)) ts.push_back(t[s]), hs.push_back(v);
+    }
+    if (hs.empty()) return std::nullopt;
+    return std::make_pair(stationary_value(ts, hs, ts.front()), static_cast<int>(hs.size()));
+  };
+
   a.heave.band_strips = static_cast<int>(band.size());
   a.heave.flank_strips = static_cast<int>(flank.size());
   if (flank.size() < 2) {
@@ -411,29 +434,30 @@ void measure_heave(RegimeAnalysis& a, const std::vector<double>& strip_y,
         "cell too narrow: {} flank strips ≥ 2W + 2 d_p = {:.3g} d_p from y_c and 2 d_p from the "
         "walls (2 needed)",
         flank.size(), (2 * w + 2 * d) / d);
-    return;
-  }
-  std::vector<double> ts, hs;
-  for (std::size_t s : samples) {
-    auto mean_over = [&](const std::vector<std::size_t>& strips) {
-      double sum = 0;
-      int n = 0;
-      for (std::size_t j : strips)
-        if (std::isfinite(z_surf[s * ns + j])) sum += z_surf[s * ns + j], ++n;
-      return n > 0 ? sum / n : kNaN;
-    };
-    const double v = mean_over(band) - mean_over(flank);
-    if (std::isfinite(v)) ts.push_back(t[s]), hs.push_back(v);
-  }
-  if (hs.empty()) {
+  } else if (const auto sv = difference(band, flank)) {
+    a.heave.ok = true;
+    a.heave.heave = sv->first.mean;
+    a.heave.se = sv->first.se;
+    a.heave.samples = sv->second;
+  } else {
     a.heave.why = "the band or flank strips are empty in every sample";
-    return;
   }
-  const StationaryValue sv = stationary_value(ts, hs, ts.front());
-  a.heave.ok = true;
-  a.heave.heave = sv.mean;
-  a.heave.se = sv.se;
-  a.heave.samples = static_cast<int>(hs.size());
+
+  a.heap.central_strips = static_cast<int>(inner.size());
+  a.heap.outer_strips = static_cast<int>(outer.size());
+  if (inner.size() < 2 || outer.size() < 2) {
+    a.heap.why = fmt::format(
+        "cell too narrow: {} central and {} outer strips (split at L_y/4 = {:.3g} d_p from y_c, "
+        "2 d_p from the walls; 2 of each needed)",
+        inner.size(), outer.size(), central / d);
+  } else if (const auto sv = difference(inner, outer)) {
+    a.heap.ok = true;
+    a.heap.heap = sv->first.mean;
+    a.heap.se = sv->first.se;
+    a.heap.samples = sv->second;
+  } else {
+    a.heap.why = "the central or outer strips are empty in every sample";
+  }
 }
 
 bool read_regime(const std::string& file, RegimeAnalysis& out, std::string& why) {
@@ -476,7 +500,7 @@ bool read_regime(const std::string& file, RegimeAnalysis& out, std::string& why)
   }
   const auto surface = rec.surface();
   if (!surface) {
-    out.heave.why = "no surface profile (no [output.series])";
+    out.heave.why = out.heap.why = "no surface profile (no [output.series])";
     return true;
   }
   const RunRecord::Table series = *rec.series();
@@ -488,7 +512,8 @@ bool read_regime(const std::string& file, RegimeAnalysis& out, std::string& why)
                   rec.field_attribute(last, "t1"));
   } catch (const std::invalid_argument& e) {
     out.heave = Heave{};
-    out.heave.why = e.what();
+    out.heap = Heap{};
+    out.heave.why = out.heap.why = e.what();
   }
   return true;
 }
@@ -516,6 +541,10 @@ void add_regime_results(const RegimeAnalysis& a, std::map<std::string, double>& 
   if (a.heave.ok) {
     put("heave_dp", a.heave.heave / d);
     put("heave_se_dp", a.heave.se / d);
+  }
+  if (a.heap.ok) {
+    put("heap_dp", a.heap.heap / d);
+    put("heap_se_dp", a.heap.se / d);
   }
   r["regime"] = static_cast<int>(a.regime);
 }

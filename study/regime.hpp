@@ -60,6 +60,23 @@
 //    heave = mean over band strips - mean over flank strips (strips with z_surf = NaN are left
 //    out); it needs at least 2 flank strips. Its standard error: the heave of each sample in the
 //    window, block-averaged (study/analysis.hpp stationary_value, 5 blocks).
+//    The heap (measure_heave too): z_surf over the central region of the cell minus z_surf over
+//    its outer parts, from the same window-averaged profile. With y_c of the top fitted height,
+//    L_y the span of the strips (the cell's width: engine/observers/surface.hpp strips cover
+//    [0, L_y)) and the profiled region the strips at least 2 d_p inside the span's ends (as for
+//    the flanks):
+//      central strips: |y_j - y_c| <= kHeapCentralFraction L_y (L_y / 4), in the profiled region;
+//      outer strips:   |y_j - y_c| >  kHeapCentralFraction L_y, in the profiled region;
+//    heap = mean over central strips - mean over outer strips (NaN strips left out); it needs at
+//    least 2 strips on each side. Its standard error as the heave's (per sample, block-averaged).
+//    Why a second observable: the heave compares the band's own strips with flanks beyond
+//    2 W + 2 d_p, which for the paper's wide V-shaped band is where the grains pile up. A narrow
+//    band (W ~ 1 d_p) with a crack at the top has a notch of a few strips right at y_c inside a
+//    broad heap over the middle of the cell: the band strips sit in the notch and the heave is
+//    negative while the surface is heaped above the band. The heap measures that broad
+//    accumulation without depending on W. L_y / 4 because the split-bottom band of the dry bed at
+//    the top of a 20 d_p bed is about 7 d_p wide, the region a heap would cover on a 41-80 d_p
+//    cell; a strip exactly at L_y / 4 from y_c is central.
 #include <limits>
 #include <map>
 #include <optional>
@@ -75,6 +92,7 @@ inline constexpr double kMaxRelSe = 0.5;        // largest se(W) / W of a resolv
 inline constexpr double kResolution = 0.25;     // unresolved W, in cell sizes dy
 inline constexpr double kBlocksWidth = 1.0;     // blocks: W below this at every height, d_p
 inline constexpr double kRigidTolerance = 0.15; // blocks: each half within this of its wall speed
+inline constexpr double kHeapCentralFraction = 0.25;  // heap: central strips within this x L_y
 
 // The fit of one row (height) of v_x(y). Lengths in metres.
 struct BandRowFit {
@@ -115,6 +133,15 @@ struct Heave {
   int band_strips = 0, flank_strips = 0, samples = 0;
 };
 
+// Step 4's heap: the central region's surface over the outer parts' (the header's definition).
+struct Heap {
+  bool ok = false;
+  std::string why;           // why there is none ("" when ok)
+  double heap = std::numeric_limits<double>::quiet_NaN();  // m
+  double se = heap;          // m; NaN with one sample
+  int central_strips = 0, outer_strips = 0, samples = 0;
+};
+
 struct RegimeAnalysis {
   std::vector<BandRowFit> rows;  // the bed rows, bottom to top
   int bed_rows = 0, fitted_rows = 0;
@@ -130,6 +157,7 @@ struct RegimeAnalysis {
   // The surface at the end of shear (profile averaged as for the heave), m.
   std::vector<double> strip_y, z_surf;
   Heave heave;
+  Heap heap;
 };
 
 // Steps 1–3 on one field window. Throws std::invalid_argument for a grid that does not match
@@ -138,7 +166,7 @@ RegimeAnalysis classify_regime(const RegimeField& field);
 
 // Step 4. strip_y: strip centres (equally spaced); z_surf: samples x strips, row-major; t: the
 // sample times; [t0, t1]: the averaging window; y_c, w: the band at the top fitted height.
-// Fills a.strip_y, a.z_surf, a.heave. Throws std::invalid_argument for sizes that do not match.
+// Fills a.strip_y, a.z_surf, a.heave and a.heap. Throws std::invalid_argument for sizes that do not match.
 void measure_heave(RegimeAnalysis& a, const std::vector<double>& strip_y,
                    const std::vector<double>& z_surf, const std::vector<double>& t, double t0,
                    double t1);
@@ -147,7 +175,7 @@ void measure_heave(RegimeAnalysis& a, const std::vector<double>& strip_y,
 // (RunRecord::field_window, which must have v_x: /fields/k/vx, phi, y, z, t0, t1), V from
 // /cell v_shear, d_p from the scene's [cell] diameters, the surface from /surface and /series.
 // Returns false with `why` set when the file has no such window or no cell; the surface part is
-// skipped (heave.why says so) without /surface. Read errors throw std::runtime_error.
+// skipped (heave.why and heap.why say so) without /surface. Read errors throw std::runtime_error.
 bool read_regime(const std::string& run_file, RegimeAnalysis& out, std::string& why);
 
 // The scalar results (study/results.hpp), in mean diameters d_p; absent values are left out:
@@ -159,6 +187,7 @@ bool read_regime(const std::string& run_file, RegimeAnalysis& out, std::string& 
 //   band_width_max_dp                         the largest W of the fitted rows
 //   half_a_speed_ratio, half_b_speed_ratio    mean v_x of each half over its wall's speed
 //   heave_dp, heave_se_dp                     the heave and its standard error
+//   heap_dp, heap_se_dp                       the heap and its standard error
 //   regime                                    0 undetermined, 1 band, 2 blocks (regime_name)
 void add_regime_results(const RegimeAnalysis& a, std::map<std::string, double>& results);
 

@@ -213,7 +213,7 @@ std::map<std::string, double> read_run_results(const std::string& file) {
       }
     }
   }
-  // The regime: band fit per height, heave, band or blocks (study/regime.hpp).
+  // The regime: band fit per height, heave and heap, band or blocks (study/regime.hpp).
   RegimeAnalysis regime;
   std::string no_regime;
   if (read_regime(file, regime, no_regime)) add_regime_results(regime, r);

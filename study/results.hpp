@@ -23,9 +23,11 @@
 //   band_heights_bed, band_heights_fitted, band_z_top_dp, band_z_mid_dp, band_center_top_dp,
 //   band_center_mid_dp, band_width_top_dp, band_width_mid_dp, band_width_top_se_dp,
 //   band_width_mid_se_dp, band_width_max_dp, half_a_speed_ratio, half_b_speed_ratio, heave_dp,
-//   heave_se_dp, regime   the regime observables of the last field window with v_x and the
-//                          surface profile: the erf fit of the band per height, the heave, the
-//                          verdict (0 undetermined, 1 band, 2 blocks); study/regime.hpp
+//   heave_se_dp, heap_dp, heap_se_dp, regime   the regime observables of the last field window
+//                          with v_x and the surface profile: the erf fit of the band per height,
+//                          the heave (surface over the band strips minus the flanks), the heap
+//                          (surface within L_y/4 of y_c minus the rest), the verdict
+//                          (0 undetermined, 1 band, 2 blocks); study/regime.hpp
 //
 // A result the run does not have (no series, no fields) is absent, never zero. A run file that
 // does not verify (db/run_file.hpp verify_run_file: truncated, damaged) throws, naming it. The

@@ -3,7 +3,8 @@
 // errors that follow from the model alone (σ² (JᵀJ)⁻¹ at the true parameters) and by the coverage
 // of the fit's own intervals; the resolution of the coarse graining (an erf and a step deposited
 // through FieldAccumulator); the verdicts band, blocks and undetermined; fits that must fail; the
-// heave of a surface with a known bump; and the results read from a run file.
+// heave of a surface with a known bump; the heap of flat, heaped-and-notched and too narrow
+// surfaces; and the results read from a run file.
 #include <fmt/format.h>
 #include <gsl/gsl_cdf.h>
 #include <gsl/gsl_randist.h>
@@ -13,6 +14,7 @@
 
 #include <cmath>
 #include <filesystem>
+#include <functional>
 #include <map>
 #include <memory>
 #include <numbers>
@@ -126,6 +128,7 @@ TEST(Regime, ErfFieldGivesCentreAndWidthPerHeightWithinTheModelErrors) {
               4 * model_se(f.y, yc_of(7.5 * d), w_of(7.5 * d), sigma).w / d);
   EXPECT_TRUE(res.count("band_width_top_se_dp"));
   EXPECT_FALSE(res.count("heave_dp")) << "no surface given";
+  EXPECT_FALSE(res.count("heap_dp")) << "no surface given";
   EXPECT_EQ(result_name("regime", res.at("regime")).value_or(""), "band");
   EXPECT_FALSE(result_name("heave_dp", 1.0).has_value());
 }
@@ -414,13 +417,112 @@ TEST(Regime, HeaveNeedsFlanks) {
   EXPECT_FALSE(a.heave.ok);
   EXPECT_NE(a.heave.why.find("too narrow"), std::string::npos) << a.heave.why;
   EXPECT_EQ(a.z_surf.size(), 50u) << "the profile is still there to be shown";
+  // The heap does not depend on W: central strips |y - 20 d| <= L_y/4 = 9.75 d, j = 13..37 (25),
+  // outer strips the rest 2 d inside [0, 39 d], j = 3..12 and 38..46 (19). The bump (1 d over
+  // |y - 20 d| < 3 d, j = 22..28: 7 strips) is all central: heap = 7/25 d, the noise of the mean
+  // 0.05 d √((1/25 + 1/19) / 11) = 0.0046 d; 5 of those.
+  ASSERT_TRUE(a.heap.ok) << a.heap.why;
+  EXPECT_EQ(a.heap.central_strips, 25);
+  EXPECT_EQ(a.heap.outer_strips, 19);
+  EXPECT_NEAR(a.heap.heap, 7.0 / 25 * d, 5 * 0.05 * d * std::sqrt((1.0 / 25 + 1.0 / 19) / 11));
   // No fitted band: no heave, the profile still.
   RegimeAnalysis none;
   none.d_p = d;
   measure_heave(none, s.y, s.z, s.t, 1.0, 2.0);
   EXPECT_FALSE(none.heave.ok);
+  EXPECT_FALSE(none.heap.ok) << "the heap is centred on y_c of the top fitted height";
   EXPECT_EQ(none.z_surf.size(), 50u);
   EXPECT_THROW(measure_heave(none, s.y, {1, 2, 3}, s.t, 1.0, 2.0), std::invalid_argument);
+}
+
+// A noise-free profile of 40 strips of 1 d over [0, 40 d] (centres (j + 1/2) d), the same in
+// 21 samples 0.1 s apart; the window [1, 2] s. With y_c = 20 d: L_y/4 = 10 d, the profiled region
+// centres 2.5..37.5 d (j = 2..37), central strips at 0.5..9.5 d from y_c (j = 10..29, 20 strips),
+// outer strips at 10.5..17.5 d (j = 2..9 and 30..37, 16 strips); no strip centre at L_y/4.
+Surface profile_surface(const std::function<double(double)>& z_of) {
+  Surface s;
+  for (int j = 0; j < 40; ++j) s.y.push_back((j + 0.5) * d);
+  for (int k = 0; k <= 20; ++k) {
+    s.t.push_back(0.1 * k);
+    for (double y : s.y) s.z.push_back(z_of(y));
+  }
+  return s;
+}
+
+TEST(Regime, HeapOfAFlatSurfaceIsZero) {
+  const Surface s = profile_surface([](double) { return 10 * d; });
+  RegimeAnalysis a = band_at(20 * d, 1 * d);
+  measure_heave(a, s.y, s.z, s.t, 1.0, 2.0);
+  ASSERT_TRUE(a.heap.ok) << a.heap.why;
+  EXPECT_EQ(a.heap.central_strips, 20);
+  EXPECT_EQ(a.heap.outer_strips, 16);
+  EXPECT_EQ(a.heap.samples, 11);
+  EXPECT_NEAR(a.heap.heap, 0, 1e-12 * d);
+  EXPECT_NEAR(a.heap.se, 0, 1e-12 * d) << "the same profile in every sample";
+  // With noise σ = 0.1 d per strip and sample: 0 within 5 sd, sd = σ √((1/20 + 1/16) / 11).
+  const Rng rng = make_rng(21);
+  Surface noisy = s;
+  for (double& z : noisy.z) z += gsl_ran_gaussian(rng.get(), 0.1 * d);
+  RegimeAnalysis b = band_at(20 * d, 1 * d);
+  measure_heave(b, noisy.y, noisy.z, noisy.t, 1.0, 2.0);
+  ASSERT_TRUE(b.heap.ok) << b.heap.why;
+  EXPECT_NEAR(b.heap.heap, 0, 5 * 0.1 * d * std::sqrt((1.0 / 20 + 1.0 / 16) / 11));
+  EXPECT_GT(b.heap.se, 0);
+}
+
+TEST(Regime, HeapOfANotchedTriangleIsPositiveWhereTheHeaveIsNegative) {
+  // The surface of a narrow band with a crack at the top (the regime_prep run e5f1a6abca7258f1):
+  // a triangular heap z = 22 d + 2.4 d (1 - |y - y_c| / 20 d), 22 d at the walls and 24.4 d over
+  // the band, with a notch 2 d deep in the two strips next to y_c = 20 d. W = 1 d.
+  const double y_c = 20 * d;
+  const Surface s = profile_surface([&](double y) {
+    const double dist = std::abs(y - y_c);
+    return 22 * d + 2.4 * d * (1 - dist / (20 * d)) - (dist < 1 * d ? 2 * d : 0.0);
+  });
+  RegimeAnalysis a = band_at(y_c, 1 * d);
+  measure_heave(a, s.y, s.z, s.t, 1.0, 2.0);
+  // By hand. Heave: band strips |y - y_c| <= 1 d are the notch (0.5 d from y_c): 22 + 2.4 x
+  // 0.975 - 2 = 22.34 d; flanks |y - y_c| >= 2 W + 2 d = 4 d in the profiled region: 4.5..17.5 d
+  // from y_c, 14 a side, mean distance 11 d: 22 + 2.4 x 0.45 = 23.08 d. Heave = -0.74 d.
+  ASSERT_TRUE(a.heave.ok) << a.heave.why;
+  EXPECT_EQ(a.heave.band_strips, 2);
+  EXPECT_EQ(a.heave.flank_strips, 28);
+  EXPECT_NEAR(a.heave.heave, -0.74 * d, 1e-9 * d);
+  // Heap: central strips at mean distance 5 d: 22 + 2.4 x 0.75 = 23.8 d, less the notch's 2 d
+  // on 2 of the 20 strips: 23.6 d; outer strips at mean distance 14 d: 22 + 2.4 x 0.3 = 22.72 d.
+  // Heap = 0.88 d.
+  ASSERT_TRUE(a.heap.ok) << a.heap.why;
+  EXPECT_EQ(a.heap.central_strips, 20);
+  EXPECT_EQ(a.heap.outer_strips, 16);
+  EXPECT_NEAR(a.heap.heap, 0.88 * d, 1e-9 * d);
+  std::map<std::string, double> res;
+  add_regime_results(a, res);
+  EXPECT_NEAR(res.at("heap_dp"), 0.88, 1e-9);
+  EXPECT_NEAR(res.at("heap_se_dp"), 0, 1e-9);
+  EXPECT_NEAR(res.at("heave_dp"), -0.74, 1e-9);
+}
+
+TEST(Regime, HeapNeedsTwoOuterStrips) {
+  // 10 strips of 1 d over [0, 10 d], y_c = 5.2 d: L_y/4 = 2.5 d; the profiled region is j = 2..7
+  // (centres 2.5..7.5 d), of which only j = 2 (2.7 d from y_c) is outer: no heap.
+  Surface s;
+  for (int j = 0; j < 10; ++j) s.y.push_back((j + 0.5) * d);
+  for (int k = 0; k <= 20; ++k) {
+    s.t.push_back(0.1 * k);
+    for (double y : s.y) s.z.push_back(5 * d + (std::abs(y - 5.2 * d) < 2 * d ? 1 * d : 0.0));
+  }
+  RegimeAnalysis a = band_at(5.2 * d, 1 * d);
+  measure_heave(a, s.y, s.z, s.t, 1.0, 2.0);
+  EXPECT_FALSE(a.heap.ok);
+  EXPECT_EQ(a.heap.central_strips, 5);
+  EXPECT_EQ(a.heap.outer_strips, 1);
+  EXPECT_NE(a.heap.why.find("too narrow"), std::string::npos) << a.heap.why;
+  EXPECT_TRUE(std::isnan(a.heap.heap));
+  EXPECT_EQ(a.z_surf.size(), 10u) << "the profile is still there to be shown";
+  std::map<std::string, double> res;
+  add_regime_results(a, res);
+  EXPECT_FALSE(res.count("heap_dp"));
+  EXPECT_FALSE(res.count("heap_se_dp"));
 }
 
 TEST(Regime, ResultsFromARunFile) {
@@ -470,6 +572,10 @@ TEST(Regime, ResultsFromARunFile) {
   // Band strips: |y - 20 d| <= W = 3.4 d, all on the bump (|y - y_c| < 5 d); flanks beyond
   // 2 W + 2 d_p = 8.9 d are flat: heave = 0.9 mm.
   EXPECT_NEAR(r.at("heave_dp"), 0.9e-3 / dp, 0.05);
+  // Heap: L_y/4 = 9.75 d; central strips |y - 20 d| <= 9.75 d, j = 13..37 (25, the nearest
+  // centres 0.25 d inside the split), the bump (|y - 20 d| < 5 d) on 13 of them (j = 19..31), the
+  // outer strips flat: heap = 0.9 mm x 13/25.
+  EXPECT_NEAR(r.at("heap_dp"), 0.9e-3 * 13 / 25 / dp, 0.05);
   EXPECT_GT(r.at("half_a_speed_ratio"), 0.5);
 }
 
