@@ -295,10 +295,13 @@ int results(const StudyOptions& o) {
     for (const CatalogueRun& r : cat.runs(study)) {
       Row row{study, r, cat.results(r.id)};
       // Results recorded before issue 18 (band_cells without band_phi_all or band_bulk_cells)
-      // hold band_phi and band_bo_local over every band cell: read them again from the run file,
-      // as the report does (study/results.hpp read_band_bulk recomputes the bulk), when it can be.
-      if (r.status == "done" && row.res.count("band_cells") && !row.res.count("band_phi_all") &&
-          !row.res.count("band_bulk_cells")) {
+      // hold band_phi and band_bo_local over every band cell, and those recorded before the heap
+      // (heave_dp without heap_dp) lack it: read them again from the run file, as the report does
+      // (study/results.hpp read_band_bulk recomputes the bulk), when it can be.
+      const bool before_bulk = row.res.count("band_cells") && !row.res.count("band_phi_all") &&
+                               !row.res.count("band_bulk_cells");
+      const bool before_heap = row.res.count("heave_dp") && !row.res.count("heap_dp");
+      if (r.status == "done" && (before_bulk || before_heap)) {
         try {
           row.res = read_run_results(StudyDir(o.dir).run(r.id).run_file().string());
         } catch (const std::exception&) {
