@@ -590,6 +590,7 @@ std::vector<Finding> report_findings(const StudyRuns& s) {
     };
     f.a_over_a0 = res("A_over_A0_stationary");
     f.heave_dp = res("heave_dp");
+    f.heap_dp = res("heap_dp");
     f.width_top_dp = res("band_width_top_dp");
     f.width_mid_dp = res("band_width_mid_dp");
     f.regime = res("regime");
@@ -617,9 +618,10 @@ std::string findings_section(Report& rep, const std::vector<Finding>& findings) 
       "runs); <b>inconclusive</b> when it does not (a single run has no interval); <b>not "
       "measured</b> when the study has no input for the row, with the reason. Rules "
       "(study/findings.hpp): dry A/A0 within 1 ± {:g} (issue 16) and heave within ± {:g} d_p; the "
-      "most cohesive runs all in the band regime, widening upward, with a heave above 0; the "
-      "weighted slope of A/A0 against γ above 0; the collapse verdict; fast minus slow dry A/A0 "
-      "above 0 and heave below 0 (Welch); the slope of φ against Bo_loc below 0; the paper's "
+      "most cohesive runs all in the band regime, widening upward, with a heap above 0 (the "
+      "surface within L_y/4 of the band over the rest; the heave over the band strips beside "
+      "it); the weighted slope of A/A0 against γ above 0; the collapse verdict; fast minus slow "
+      "dry A/A0 above 0 and heap below 0 (Welch); the slope of φ against Bo_loc below 0; the paper's "
       "Bo_c inside a finite bootstrap interval; Bo_c(slow) &lt; Bo_c(fast) in the paired "
       "bootstrap. The same rows are in <a href=\"findings.csv\">findings.csv</a> next to this "
       "page.</p>\n",

@@ -33,7 +33,7 @@ std::string with_interval(double x, double lo, double hi, std::size_t n, int dig
 }
 
 std::string runs_text(std::size_t n) { return fmt::format("{} run{}", n, n == 1 ? "" : "s"); }
-std::string heave_text(const ReplicaMean& h) {
+std::string dp_text(const ReplicaMean& h) {
   return h.n ? with_interval(h.mean, h.lo, h.hi, h.n, 3) + " d_p" : std::string("not measured");
 }
 
@@ -271,7 +271,7 @@ Finding dry_flat_finding(double v, double paper_v, const std::vector<FindingRun>
   if (a.n == 0) return not_measured(f, "no dry run has a stationary A/A0 (no series)");
   f.value = a.mean, f.lo = a.lo, f.hi = a.hi, f.n = a.n;
   f.wetdem =
-      fmt::format("A/A0 {}; heave {}", with_interval(a.mean, a.lo, a.hi, a.n, 5), heave_text(h));
+      fmt::format("A/A0 {}; heave {}", with_interval(a.mean, a.lo, a.hi, a.n, 5), dp_text(h));
   const Against ia = against(a.lo, a.hi, 1 - kDryAreaTolerance, 1 + kDryAreaTolerance);
   const Against ih = against(h.lo, h.hi, -kDryHeaveTolerance, kDryHeaveTolerance);
   const std::string bands = fmt::format("A/A0 band 1 ± {:g}, heave band ± {:g} d_p",
@@ -300,14 +300,20 @@ Finding cohesive_band_finding(double v, double paper_v, const std::vector<Findin
   f.number = 2;
   f.paper = fmt::format("cohesive, {}: V-shaped low-φ shear band with the surface heaved above it",
                         speed_text(v, paper_v));
-  f.quantity = "heave (d_p) of the runs at the largest Bo (mean, 95 % t interval over runs)";
+  f.quantity =
+      "heap (d_p: surface within L_y/4 of the band minus the rest) of the runs at the largest Bo "
+      "(mean, 95 % t interval over runs)";
   f.figure = stem("regime_width", v);
   const std::vector<const FindingRun*> wet = most_cohesive(runs);
   if (wet.empty())
     return not_measured(f,
                         std::isfinite(v) ? "no cohesive run done at this V" : "no run at this V");
+  // The heap decides, not the heave over the band strips: a narrow band with a crack at the top
+  // sits in a notch of the surface inside a broad heap (study/regime.hpp step 4), which makes the
+  // heave negative while the surface is heaped around the band.
+  const ReplicaMean p = replica_mean(values(wet, [](const FindingRun& r) { return r.heap_dp; }));
   const ReplicaMean h = replica_mean(values(wet, [](const FindingRun& r) { return r.heave_dp; }));
-  f.value = h.mean, f.lo = h.lo, f.hi = h.hi, f.n = wet.size();
+  f.value = p.mean, f.lo = p.lo, f.hi = p.hi, f.n = wet.size();
   std::size_t band = 0, blocks = 0, widening = 0;
   std::string regimes;
   for (const FindingRun* r : wet) {
@@ -321,18 +327,18 @@ Finding cohesive_band_finding(double v, double paper_v, const std::vector<Findin
   }
   f.wetdem = fmt::format(
       "Bo {:.4g}: {} of {} band ({}), {} widening upward (W_top > W_mid); "
-      "heave {}",
-      wet.front()->bond, band, runs_text(wet.size()), regimes, widening, heave_text(h));
+      "heap {}; heave over the band {}",
+      wet.front()->bond, band, runs_text(wet.size()), regimes, widening, dp_text(p), dp_text(h));
   if (blocks > 0) {
     f.verdict = Verdict::not_reproduced;
     f.reason = fmt::format("{} of {} runs at Bo {:.4g} form rigid blocks", blocks, wet.size(),
                            wet.front()->bond);
-  } else if (h.has_interval() && h.hi <= 0) {
+  } else if (p.has_interval() && p.hi <= 0) {
     f.verdict = Verdict::not_reproduced;
-    f.reason = "the heave interval lies wholly at or below 0";
-  } else if (band == wet.size() && widening == wet.size() && h.has_interval() && h.lo > 0) {
+    f.reason = "the heap interval lies wholly at or below 0";
+  } else if (band == wet.size() && widening == wet.size() && p.has_interval() && p.lo > 0) {
     f.verdict = Verdict::reproduced;
-    f.reason = "every run shears in a band that widens upward, and the heave interval is above 0";
+    f.reason = "every run shears in a band that widens upward, and the heap interval is above 0";
   } else {
     f.verdict = Verdict::inconclusive;
     f.reason = band < wet.size() ? fmt::format(
@@ -341,9 +347,9 @@ Finding cohesive_band_finding(double v, double paper_v, const std::vector<Findin
                                        wet.size() - band, wet.size())
                : widening < wet.size() ? fmt::format("{} of {} runs' band does not widen upward",
                                                      wet.size() - widening, wet.size())
-               : h.n == 0              ? "no run has a heave (no regime measurement, or no flanks)"
-               : !h.has_interval()     ? "1 run with a heave: no interval"
-                                       : "the heave interval includes 0";
+               : p.n == 0 ? "no run has a heap (no regime measurement, or a cell too narrow)"
+               : !p.has_interval() ? "1 run with a heap: no interval"
+                                   : "the heap interval includes 0";
   }
   return f;
 }
@@ -484,7 +490,8 @@ Finding fast_heave_finding(double slow_v, double fast_v, const std::vector<Findi
   f.paper =
       fmt::format("fast shear ({:g} m/s) heaves the cohesive surface less than slow ({:g} m/s)",
                   kPaperFastV, kPaperSlowV);
-  f.quantity = "heave (d_p) at the largest Bo run at both speeds, fast minus slow (Welch 95 %)";
+  f.quantity =
+      "heap (d_p) at the largest Bo run at both speeds, fast minus slow (Welch 95 %)";
   f.figure = stem("regime_surface", fast_v);
   if (!std::isfinite(slow_v) || !std::isfinite(fast_v))
     return not_measured(
@@ -504,18 +511,26 @@ Finding fast_heave_finding(double slow_v, double fast_v, const std::vector<Findi
       common = c;  // ascending: the last one is the largest
   }
   if (!common) return not_measured(f, "no cohesive Bo done at both speeds");
-  std::vector<double> a, b;  // fast, slow
-  for (std::size_t i : common->members)
-    if (std::isfinite(all[i]->heave_dp)) (at_slow[i] ? b : a).push_back(all[i]->heave_dp);
+  // The heap decides, as in row 2; the heave over the band strips is given beside it.
+  std::vector<double> a, b, ah, bh;  // heap fast, slow; heave fast, slow
+  for (std::size_t i : common->members) {
+    if (std::isfinite(all[i]->heap_dp)) (at_slow[i] ? b : a).push_back(all[i]->heap_dp);
+    if (std::isfinite(all[i]->heave_dp)) (at_slow[i] ? bh : ah).push_back(all[i]->heave_dp);
+  }
   if (a.empty() || b.empty())
-    return not_measured(f, fmt::format("no run at Bo ≈ {:.4g} has a heave at the {} speed",
+    return not_measured(f, fmt::format("no run at Bo ≈ {:.4g} has a heap at the {} speed",
                                        common->mean, a.empty() ? "fast" : "slow"));
   const MeanDifference d = welch_difference(a, b);
   f.value = d.diff, f.lo = d.lo, f.hi = d.hi, f.n = d.n_a + d.n_b;
-  f.wetdem = fmt::format("Bo ≈ {:.4g}: {} d_p (fast {:.3g}, {}; slow {:.3g}, {}{})", common->mean,
-                         with_interval(d.diff, d.lo, d.hi, 0, 3), d.mean_a, runs_text(d.n_a),
-                         d.mean_b, runs_text(d.n_b),
-                         d.pooled ? "; a single run takes the other side's variance" : "");
+  auto text = [](const MeanDifference& m) {
+    return fmt::format("{} d_p (fast {:.3g}, {}; slow {:.3g}, {}{})",
+                       with_interval(m.diff, m.lo, m.hi, 0, 3), m.mean_a, runs_text(m.n_a),
+                       m.mean_b, runs_text(m.n_b),
+                       m.pooled ? "; a single run takes the other side's variance" : "");
+  };
+  f.wetdem = fmt::format("Bo ≈ {:.4g}: heap {}; heave over the band {}", common->mean, text(d),
+                         ah.empty() || bh.empty() ? std::string("not measured at both speeds")
+                                                  : text(welch_difference(ah, bh)));
   if (!d.has_interval()) {
     f.verdict = Verdict::inconclusive;
     f.reason = "one run at each speed: no interval";

@@ -15,9 +15,13 @@
 //                       outside its band; else inconclusive (a single run has no interval).
 //   2 cohesive_band_V*  Cohesive: a V-shaped band with heave above it. The runs at the largest
 //                       Bo > 0 at V: every run's regime is band and its band widens upward
-//                       (W_top > W_mid), and the heave interval lies above 0 → reproduced; a run
-//                       in blocks, or a heave interval wholly <= 0 → not reproduced; else
-//                       inconclusive.
+//                       (W_top > W_mid), and the heap interval (study/regime.hpp step 4: the
+//                       surface within L_y/4 of y_c minus the rest) lies above 0 → reproduced; a
+//                       run in blocks, or a heap interval wholly <= 0 → not reproduced; else
+//                       inconclusive. The heave over the band strips is given beside it. The heap
+//                       decides because a narrow band with a crack at the top sits in a notch of
+//                       the surface inside a broad heap: its heave is negative while the surface
+//                       is heaped around it (for the paper's wide band the two coincide).
 //   3 area_gamma_V*     A/A0 rises with γ. The points (replica_point_key) at V and at the most
 //                       common ρp: the weighted line through their mean stationary A/A0 against
 //                       γ (weighted_slope); slope interval above 0 → reproduced, below 0 → not
@@ -29,9 +33,10 @@
 //   5 fast_dilation     Fast shear dilates the dry band more: dry A/A0 at the fast V minus at the
 //                       slow V (welch_difference) above 0 → reproduced, below 0 → not
 //                       reproduced, else inconclusive.
-//   5 fast_heave        Fast shear heaves less: the heave of the runs at the largest Bo > 0
-//                       present at both speeds, fast minus slow, below 0 → reproduced, above 0 →
-//                       not reproduced, else inconclusive.
+//   5 fast_heave        Fast shear heaves less: the heap (as in row 2) of the runs at the
+//                       largest Bo > 0 present at both speeds, fast minus slow, below 0 →
+//                       reproduced, above 0 → not reproduced, else inconclusive; the heave's
+//                       difference beside it.
 //   6 phi_bo_V*         φ linear in Bo_loc in the band's bulk, falling: the slope of the pooled
 //                       bulk pairs with its bootstrap interval over runs (fit_slope_bootstrap);
 //                       wholly below 0 → reproduced, wholly above 0 → not reproduced, else
@@ -100,6 +105,7 @@ struct FindingRun {
   bool done = false;  // runs not done are counted for the grouping by V only
   double a_over_a0 = std::numeric_limits<double>::quiet_NaN();  // A_over_A0_stationary
   double heave_dp = std::numeric_limits<double>::quiet_NaN();
+  double heap_dp = std::numeric_limits<double>::quiet_NaN();
   double width_top_dp = std::numeric_limits<double>::quiet_NaN();  // band_width_top_dp
   double width_mid_dp = std::numeric_limits<double>::quiet_NaN();  // band_width_mid_dp
   double regime = std::numeric_limits<double>::quiet_NaN();  // 0 undetermined, 1 band, 2 blocks

@@ -25,7 +25,7 @@ using test::make_rng;
 
 // A done run at V with these results; point "p<γ>" unless given (replicas share it).
 FindingRun run(const std::string& id, double v, double gamma, double a_over_a0,
-               double heave_dp = nan) {
+               double heave_dp = nan, double heap_dp = nan) {
   FindingRun r;
   r.id = id;
   r.point = fmt::format("gamma {} v {}", gamma, v);
@@ -34,6 +34,7 @@ FindingRun run(const std::string& id, double v, double gamma, double a_over_a0,
   r.done = true;
   r.a_over_a0 = a_over_a0;
   r.heave_dp = heave_dp;
+  r.heap_dp = heap_dp;
   return r;
 }
 
@@ -178,37 +179,54 @@ TEST(Findings, DryAreaNearOneIsReproducedAndTwoPercentLowIsNot) {
   EXPECT_EQ(absent.figure, "");
 }
 
-// ---- Row 2: the cohesive band and its heave ----
+// ---- Row 2: the cohesive band and the surface heaped above it ----
 
-TEST(Findings, CohesiveBandWithHeaveIsReproducedAndBlocksAreNot) {
-  auto wet = [](const std::string& id, double heave, double regime, double w_top, double w_mid) {
-    FindingRun r = run(id, 0.016, 0.16, 1.02, heave);
+TEST(Findings, CohesiveBandWithHeapIsReproducedAndBlocksAreNot) {
+  // The heap decides (study/findings.hpp row 2); each run's heave over the band strips is the
+  // opposite of its heap, as for a narrow band in a notch of a heaped surface, so a rule that
+  // read the heave would give the other verdict.
+  auto wet = [](const std::string& id, double heap, double regime, double w_top, double w_mid) {
+    FindingRun r = run(id, 0.016, 0.16, 1.02, -heap, heap);
     r.regime = regime, r.width_top_dp = w_top, r.width_mid_dp = w_mid;
     return r;
   };
-  const FindingRun dry = run("d", 0.016, 0, 1.0, 0);
+  const FindingRun dry = run("d", 0.016, 0, 1.0, 0, 0);
   const std::vector<FindingRun> band{dry, wet("a", 2.0, 1, 4, 2), wet("b", 2.2, 1, 4.5, 2.1),
                                      wet("c", 1.8, 1, 3.9, 2.3)};
   const Finding f = cohesive_band_finding(0.016, kPaperSlowV, band);
   EXPECT_EQ(f.verdict, Verdict::reproduced) << f.reason;
   EXPECT_EQ(f.n, 3u) << "the dry run is not the most cohesive";
-  EXPECT_NEAR(f.value, 2.0, 1e-12);
+  EXPECT_NEAR(f.value, 2.0, 1e-12) << "the mean heap of a, b, c";
   EXPECT_EQ(f.figure, "regime_width_V0.016");
+  // Both numbers in the text: heap 2 and heave -2 over the band, each with its t interval
+  // 2 ± t(0.975, 2) 0.2/√3 = 2 ± 0.497.
+  EXPECT_NE(f.wetdem.find("heap 2 [1.5, 2.5] d_p"), std::string::npos) << f.wetdem;
+  EXPECT_NE(f.wetdem.find("heave over the band -2 [-2.5, -1.5] d_p"), std::string::npos)
+      << f.wetdem;
 
   std::vector<FindingRun> blocks = band;
   blocks[2].regime = 2;  // one replica rides on the walls
   EXPECT_EQ(cohesive_band_finding(0.016, kPaperSlowV, blocks).verdict, Verdict::not_reproduced);
+  // A sunk surface (heap below 0), although the heave over the band is positive.
   const std::vector<FindingRun> sunk{wet("a", -1.3, 1, 4, 2), wet("b", -1.4, 1, 4, 2),
                                      wet("c", -1.2, 1, 4, 2)};
-  EXPECT_EQ(cohesive_band_finding(0.016, kPaperSlowV, sunk).verdict, Verdict::not_reproduced);
+  const Finding s = cohesive_band_finding(0.016, kPaperSlowV, sunk);
+  EXPECT_EQ(s.verdict, Verdict::not_reproduced) << s.reason;
+  EXPECT_NE(s.reason.find("heap interval"), std::string::npos) << s.reason;
   // A band that narrows upward: not the paper's V shape, but not its opposite either.
   std::vector<FindingRun> narrowing = band;
   narrowing[1].width_top_dp = 1.5;
   EXPECT_EQ(cohesive_band_finding(0.016, kPaperSlowV, narrowing).verdict, Verdict::inconclusive);
-  // A heave interval across 0.
+  // A heap interval across 0.
   const std::vector<FindingRun> unclear{wet("a", 1.0, 1, 4, 2), wet("b", -1.0, 1, 4, 2),
                                         wet("c", 0.2, 1, 4, 2)};
   EXPECT_EQ(cohesive_band_finding(0.016, kPaperSlowV, unclear).verdict, Verdict::inconclusive);
+  // Heaves without heaps (a cell too narrow for the outer strips): inconclusive, and why.
+  std::vector<FindingRun> no_heap = band;
+  for (FindingRun& r : no_heap) r.heap_dp = nan;
+  const Finding nh = cohesive_band_finding(0.016, kPaperSlowV, no_heap);
+  EXPECT_EQ(nh.verdict, Verdict::inconclusive);
+  EXPECT_NE(nh.reason.find("no run has a heap"), std::string::npos) << nh.reason;
   EXPECT_EQ(cohesive_band_finding(0.016, kPaperSlowV, {dry}).verdict, Verdict::not_measured);
 }
 
@@ -289,11 +307,14 @@ TEST(Findings, CollapseAnswersMapToVerdicts) {
 // ---- Row 5: fast against slow ----
 
 TEST(Findings, FastShearDilatesTheDryBandMoreAndHeavesLess) {
-  auto at = [](double v, double a, double heave_wet, const std::string& tag) {
+  // The heap decides the heave row (as row 2); the wet runs' heave over the band is the opposite
+  // of their heap, so a rule that read the heave would give the other verdict.
+  auto at = [](double v, double a, double heap_wet, const std::string& tag) {
     std::vector<FindingRun> runs;
     for (int k = 0; k < 3; ++k) {
-      runs.push_back(run(fmt::format("{}d{}", tag, k), v, 0, a + 0.001 * (k - 1), 0));
-      runs.push_back(run(fmt::format("{}w{}", tag, k), v, 0.16, 1.02, heave_wet + 0.1 * (k - 1)));
+      runs.push_back(run(fmt::format("{}d{}", tag, k), v, 0, a + 0.001 * (k - 1), 0, 0));
+      const double heap = heap_wet + 0.1 * (k - 1);
+      runs.push_back(run(fmt::format("{}w{}", tag, k), v, 0.16, 1.02, -heap, heap));
     }
     return runs;
   };
@@ -305,7 +326,9 @@ TEST(Findings, FastShearDilatesTheDryBandMoreAndHeavesLess) {
   EXPECT_EQ(dil.figure, "area_V0.16");
   const Finding heave = fast_heave_finding(0.016, 0.16, slow, fast);
   EXPECT_EQ(heave.verdict, Verdict::reproduced) << heave.reason;
-  EXPECT_NEAR(heave.value, -1.5, 1e-12);
+  EXPECT_NEAR(heave.value, -1.5, 1e-12) << "heap fast 0.5 minus slow 2.0";
+  EXPECT_NE(heave.wetdem.find("heap -1.5 ["), std::string::npos) << heave.wetdem;
+  EXPECT_NE(heave.wetdem.find("heave over the band 1.5 ["), std::string::npos) << heave.wetdem;
   // Swapped: the fast dry band is denser and the fast surface heaves more.
   EXPECT_EQ(fast_dilation_finding(0.016, 0.16, fast, slow).verdict, Verdict::not_reproduced);
   EXPECT_EQ(fast_heave_finding(0.016, 0.16, fast, slow).verdict, Verdict::not_reproduced);
