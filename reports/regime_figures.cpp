@@ -105,8 +105,15 @@ std::string surface_plot(const std::vector<RegimeRun>& runs, const std::string& 
       },
       [](const RegimeRun& r, const RegimeAnalysis& a, Rgb color, plot::XYPlot& p) {
         plot::Curve c;
-        c.label = a.heave.ok ? fmt::format("{}: heave {} d_p", r.label, num(a.heave.heave / a.d_p))
-                             : r.label;
+        // The heave over the band strips and the heap of the central region beside it
+        // (study/regime.hpp step 4): a narrow band in a notch of a heaped surface has them of
+        // opposite signs.
+        std::string surface;
+        if (a.heave.ok) surface = fmt::format("heave {} d_p", num(a.heave.heave / a.d_p));
+        if (a.heap.ok)
+          surface += fmt::format("{}heap {} d_p", surface.empty() ? "" : ", ",
+                                 num(a.heap.heap / a.d_p));
+        c.label = surface.empty() ? r.label : fmt::format("{}: {}", r.label, surface);
         c.color = color;
         for (std::size_t j = 0; j < a.strip_y.size(); ++j) {
           c.x.push_back(a.strip_y[j] / a.d_p);
@@ -129,6 +136,7 @@ std::string surface_plot(const std::vector<RegimeRun>& runs, const std::string& 
           }
         }
         if (!a.heave.ok) p.notes.push_back(fmt::format("no heave: {}: {}", r.label, a.heave.why));
+        if (!a.heap.ok) p.notes.push_back(fmt::format("no heap: {}: {}", r.label, a.heap.why));
       });
   p.width = 860;  // room for the notes' reasons
   return rendered(p);
@@ -138,13 +146,13 @@ std::string regime_table_header() {
   return "<tr><th>id</th><th>Bo</th><th>γ (N/m)</th><th>ρp (kg/m³)</th><th>V (m/s)</th>"
          "<th>heights fitted / in the bed</th><th>y_c − Ly/2 top (d_p)</th><th>W top (d_p)</th>"
          "<th>W mid (d_p)</th><th>W max (d_p)</th><th>halves / wall speed (A, B)</th>"
-         "<th>heave (d_p)</th><th>regime</th><th>why</th></tr>\n";
+         "<th>heave (d_p)</th><th>heap (d_p)</th><th>regime</th><th>why</th></tr>\n";
 }
 
 std::string regime_table_row(const std::string& id_html, const std::string& params_cells,
                              const RegimeAnalysis* a, const std::string& why) {
   if (!a)
-    return fmt::format("<tr><td>{}</td>{}<td colspan=\"9\" class=\"missing\">not measured: {}</td></tr>\n",
+    return fmt::format("<tr><td>{}</td>{}<td colspan=\"10\" class=\"missing\">not measured: {}</td></tr>\n",
                        id_html, params_cells, html_escape(why));
   const double d = a->d_p;
   auto at = [&](int i, bool centre) {
@@ -157,11 +165,13 @@ std::string regime_table_row(const std::string& id_html, const std::string& para
   const char* cls = a->regime == Regime::blocks ? "fail" : a->regime == Regime::band ? "pass" : "missing";
   return fmt::format(
       "<tr><td>{}</td>{}<td>{} / {}</td><td>{}</td><td>{}</td><td>{}</td><td>{}</td><td>{}, "
-      "{}</td><td>{}</td><td class=\"{}\">{}</td><td>{}</td></tr>\n",
+      "{}</td><td>{}</td><td>{}</td><td class=\"{}\">{}</td><td>{}</td></tr>\n",
       id_html, params_cells, a->fitted_rows, a->bed_rows, at(a->top, true), at(a->top, false),
       at(a->mid, false), num(a->w_max / d), num(a->half_a), num(a->half_b),
       a->heave.ok ? with_se(a->heave.heave / d, a->heave.se / d)
                   : fmt::format("— <span class=\"files\">({})</span>", html_escape(a->heave.why)),
+      a->heap.ok ? with_se(a->heap.heap / d, a->heap.se / d)
+                 : fmt::format("— <span class=\"files\">({})</span>", html_escape(a->heap.why)),
       cls, regime_name(a->regime), html_escape(a->reason));
 }
 

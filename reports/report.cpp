@@ -732,8 +732,12 @@ std::string regime_section(Report& rep, const StudyRuns& s) {
       "same window (the end of shear); a dot marks y_c of the top fitted height. Heave: mean "
       "z_surf of the strips within max(W, 1 d_p) of y_c (at least two) minus that of the flank "
       "strips, at least 2W + 2 d_p from y_c and 2 d_p from the walls; ± the block-averaged "
-      "standard error over the samples. Definitions: study/regime.hpp.</p>\n",
-      kMinR2, kBlocksWidth, 100 * kRigidTolerance);
+      "standard error over the samples. Heap: mean z_surf of the strips within L_y/{:g} of y_c "
+      "minus that of the rest, both at least 2 d_p from the walls, with the same error; it "
+      "decides the findings' heave rows, since a narrow band with a crack at the top sits in a "
+      "notch of a heaped surface (a negative heave under a positive heap). Definitions: "
+      "study/regime.hpp.</p>\n",
+      kMinR2, kBlocksWidth, 100 * kRigidTolerance, 1 / kHeapCentralFraction);
   std::set<double> widths;  // cell widths in d_p: in the labels when they differ
   for (const RunData* r : s.all)
     if (r->has_regime) widths.insert(std::round(r->regime.ly / r->regime.d_p));
@@ -1115,6 +1119,7 @@ std::string point_table_section(const StudyRuns& s) {
       {"band_phi", "band φ (bulk)"},
       {"band_bo_local", "band Bo_loc (median)"},
       {"heave_dp", "heave (d_p)"},
+      {"heap_dp", "heap (d_p)"},
       {"band_width_max_dp", "W max (d_p)"}};
   std::vector<std::string> point_keys;
   for (const RunData* r : s.all) point_keys.push_back(r->point);

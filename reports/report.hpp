@@ -11,7 +11,8 @@
 //   φ(y, z) maps of the smallest, a middle and the largest γ per V  (Figs. 3 and 8), the band
 //   outlined and its bulk dashed
 //   the regime per V: band width W(z) and surface z_surf(y) at the end of shear, one curve per
-//   run, and a table of the band fit, heave and verdict band / blocks per run (study/regime.hpp)
+//   run, and a table of the band fit, heave, heap and verdict band / blocks per run
+//   (study/regime.hpp)
 //   y–z snapshots coloured by v_x, the driest and most cohesive run  (Figs. 2 and 5)
 //   runs at equal Bo and V but different (γ, ρp) side by side        (Figs. 5–7)
 //   φ against Bo_loc of the band's bulk cells per V with both fits   (Fig. 10)
