@@ -125,7 +125,8 @@ AccuracySpec load_accuracy(const std::string& path) {
     const toml::table* tt = t->as_table();
     if (!tt) r.fail(*t, "accuracy.tolerance", "expected a table");
     r.only(*tt, "accuracy.tolerance.",
-           {"A_over_A0", "band_phi", "band_centre_dp", "band_width_dp", "heave_dp", "bo_c"});
+           {"A_over_A0", "band_phi", "band_centre_dp", "band_width_dp", "heave_dp", "heap_dp",
+            "bo_c"});
     for (const auto& [k, v] : *tt) {
       const auto x = v.value<double>();
       if (!x || !(*x > 0)) r.fail(v, "accuracy.tolerance." + std::string(k.str()), "expected a number > 0");
@@ -259,6 +260,7 @@ AccuracyMetrics read_accuracy_metrics(const std::string& run_file) {
   m.value["A_over_A0"] = get("A_over_A0_stationary");
   m.value["band_phi"] = get("band_phi");
   m.value["heave_dp"] = get("heave_dp");  // study/regime.hpp, as `wetdem study results` gives it
+  m.value["heap_dp"] = get("heap_dp");    // likewise
   const RunRecord rec = RunRecord::open(run_file);
   const int last = rec.field_window();  // the window of the results (run/run_record.hpp)
   const Scene scene = parse_scene(rec.scene_text(), run_file);

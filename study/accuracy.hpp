@@ -20,6 +20,7 @@
 //   band_centre_dp = 0.5           # shear-band centre at mid-height from the split, mean diameters
 //   band_width_dp = 0.5            # shear-band width W at mid-height, mean diameters
 //   heave_dp = 0.2                 # heave of the surface over the band (no default tolerance)
+//   heap_dp = 0.2                  # heap of the surface around the band (no default tolerance)
 //   bo_c = 0.1                     # the run's own critical Bond number (no default tolerance)
 //   [reference]
 //   set = ["simulation.steps_per_collision=100"]   # the reference's own settings (small step)
@@ -43,6 +44,7 @@
 //   A_over_A0, band_phi      study/results.hpp A_over_A0_stationary, band_phi
 //   band_centre_dp, band_width_dp   the shear band at mid-height (below), from the split, in d_p
 //   heave_dp                 study/regime.hpp: the heave `wetdem study results` gives
+//   heap_dp                  study/regime.hpp: the heap `wetdem study results` gives
 //   bo_c                     the run's own fit of phi = phi0 (1 - Bo_loc / Bo_c) with phi0 = 0.60
 //                            fixed (study/analysis.hpp fit_bond_fixed) to the (Bo_loc, phi) pairs
 //                            /fields/<w>/band_pairs of the results' field window; absent for a dry
@@ -195,7 +197,8 @@ AccuracyTable accuracy_table(const AccuracySpec& spec, const std::vector<Accurac
 
 inline const std::vector<std::string>& accuracy_metric_names() {
   static const std::vector<std::string> names{"A_over_A0",     "band_phi", "band_centre_dp",
-                                              "band_width_dp", "heave_dp", "bo_c"};
+                                              "band_width_dp", "heave_dp", "heap_dp",
+                                              "bo_c"};
   return names;
 }
 

@@ -89,11 +89,11 @@ rc=$?
 [ $rc -eq 0 ] && ok "resumed campaign finished" || bad "resume: rc $rc $(tail -3 "$T/b2.err")"
 # Wall times differ; every physics column must not.
 physics=1,2
-for m in A_over_A0 band_phi band_centre_dp band_width_dp heave_dp bo_c; do
+for m in A_over_A0 band_phi band_centre_dp band_width_dp heave_dp heap_dp bo_c; do
   physics="$physics,$(col "$T/a/accuracy.csv" "$m"),$(col "$T/a/accuracy.csv" "${m}_error")"
 done
 if diff <(cut -d, -f"$physics" "$T/a/accuracy.csv") <(cut -d, -f"$physics" "$T/b/accuracy.csv") >/dev/null; then
-  ok "resumed table = uninterrupted table (A/A0, band phi, centre, width, heave, Bo_c and their errors)"
+  ok "resumed table = uninterrupted table (A/A0, band phi, centre, width, heave, heap, Bo_c and their errors)"
 else
   bad "resumed table differs: $(diff <(cut -d, -f"$physics" "$T/a/accuracy.csv") <(cut -d, -f"$physics" "$T/b/accuracy.csv"))"
 fi

@@ -121,7 +121,7 @@ TEST(Accuracy, TableErrorsScoresAndParetoFront) {
   EXPECT_TRUE(std::isnan(rows[1].metric.at("A_over_A0").se));
   EXPECT_EQ(rows[0].metric.at("A_over_A0").verdict, NoiseVerdict::reference);
   EXPECT_EQ(verdict_name(NoiseVerdict::no_replicas), "no replicas");
-  // Metrics no run has (heave_dp, bo_c here) are absent, not an error.
+  // Metrics no run has (heave_dp, heap_dp, bo_c here) are absent, not an error.
   EXPECT_EQ(rows[1].metric.at("bo_c").verdict, NoiseVerdict::absent);
   EXPECT_EQ(rows[1].metric.at("bo_c").stat.n, 0);
   EXPECT_NEAR(rows[1].score, 0.5, 1e-9);
@@ -288,6 +288,7 @@ TEST(Accuracy, BadReplicasSeedKnobsAndTolerancesAreRefused) {
       write(dir, "ok.toml", "[accuracy]\nscene = \"scene.toml\"\n[accuracy.tolerance]\nbo_c = 0.1\n" + knob));
   EXPECT_EQ(s.tolerance.at("bo_c"), 0.1);
   EXPECT_FALSE(s.tolerance.count("heave_dp"));
+  EXPECT_FALSE(s.tolerance.count("heap_dp"));
   EXPECT_EQ(s.replicas, 1);
   EXPECT_EQ(accuracy_runs(s).size(), 2u);
   fs::remove_all(dir);
@@ -307,8 +308,11 @@ TEST(Accuracy, RunBondCOfKnownPairs) {
 // A run file as `wetdem run` writes it (RunRecord): the CI cell's scene, V = 0.016 m/s, a field
 // window [1, 2] s on 40 x 10 cells of 1 mm with an erf band W = 3 mm at y = 20 mm, band pairs on
 // phi = 0.6 (1 - Bo/0.8), and a surface 0.9 mm higher within 5 mm of the band. Bo_c is 0.8; the
-// heave is `wetdem study results`' (0.9 mm, as tests/unit/test_regime.cpp measures it); the same
-// file with a dry scene has no Bo_c.
+// heave is `wetdem study results`' (0.9 mm, as tests/unit/test_regime.cpp measures it), and so is
+// the heap: 50 strips of 0.8 mm, L_y/4 = 10 mm, the bump's 12 strips (|y - 20 mm| < 5 mm) among
+// 24 to 26 central ones (the two strips exactly 10 mm from y_c are central or not by the rounding
+// of the fitted y_c), the outer strips flat: 0.9 mm x 12/26 to 12/24; the same file with a dry
+// scene has no Bo_c.
 TEST(Accuracy, MetricsOfARunFile) {
   const fs::path dir = fs::temp_directory_path() / fmt::format("wetdem-accuracy-run-{}", ::getpid());
   fs::create_directories(dir);
@@ -351,11 +355,15 @@ TEST(Accuracy, MetricsOfARunFile) {
   EXPECT_NEAR(m.value.at("bo_c"), 0.8, 1e-12);
   EXPECT_NEAR(m.value.at("heave_dp"), 0.9e-3 / dp, 0.05);
   EXPECT_EQ(m.value.at("heave_dp"), read_run_results(wet).at("heave_dp"));
+  EXPECT_GE(m.value.at("heap_dp"), 0.9e-3 * 12 / 26 / dp - 1e-9);
+  EXPECT_LE(m.value.at("heap_dp"), 0.9e-3 * 12 / 24 / dp + 1e-9);
+  EXPECT_EQ(m.value.at("heap_dp"), read_run_results(wet).at("heap_dp"));
   EXPECT_NEAR(m.value.at("A_over_A0"), 1.0, 1e-12);
   EXPECT_EQ(m.value.size(), accuracy_metric_names().size());
   const AccuracyMetrics md = read_accuracy_metrics(dry);
   EXPECT_TRUE(std::isnan(md.value.at("bo_c")));  // no bridges: no critical Bond number
   EXPECT_NEAR(md.value.at("heave_dp"), m.value.at("heave_dp"), 1e-12);
+  EXPECT_NEAR(md.value.at("heap_dp"), m.value.at("heap_dp"), 1e-12);
   fs::remove_all(dir);
 }
 
