@@ -111,8 +111,8 @@ std::string surface_plot(const std::vector<RegimeRun>& runs, const std::string& 
         std::string surface;
         if (a.heave.ok) surface = fmt::format("heave {} d_p", num(a.heave.heave / a.d_p));
         if (a.heap.ok)
-          surface += fmt::format("{}heap {} d_p", surface.empty() ? "" : ", ",
-                                 num(a.heap.heap / a.d_p));
+          surface +=
+              fmt::format("{}heap {} d_p", surface.empty() ? "" : ", ", num(a.heap.heap / a.d_p));
         c.label = surface.empty() ? r.label : fmt::format("{}: {}", r.label, surface);
         c.color = color;
         for (std::size_t j = 0; j < a.strip_y.size(); ++j) {
@@ -152,8 +152,9 @@ std::string regime_table_header() {
 std::string regime_table_row(const std::string& id_html, const std::string& params_cells,
                              const RegimeAnalysis* a, const std::string& why) {
   if (!a)
-    return fmt::format("<tr><td>{}</td>{}<td colspan=\"10\" class=\"missing\">not measured: {}</td></tr>\n",
-                       id_html, params_cells, html_escape(why));
+    return fmt::format(
+        "<tr><td>{}</td>{}<td colspan=\"10\" class=\"missing\">not measured: {}</td></tr>\n",
+        id_html, params_cells, html_escape(why));
   const double d = a->d_p;
   auto at = [&](int i, bool centre) {
     if (i < 0) return std::string("—");

@@ -621,10 +621,10 @@ std::string findings_section(Report& rep, const std::vector<Finding>& findings) 
       "most cohesive runs all in the band regime, widening upward, with a heap above 0 (the "
       "surface within L_y/4 of the band over the rest; the heave over the band strips beside "
       "it); the weighted slope of A/A0 against γ above 0; the collapse verdict; fast minus slow "
-      "dry A/A0 above 0 and heap below 0 (Welch); the slope of φ against Bo_loc below 0; the paper's "
-      "Bo_c inside a finite bootstrap interval; Bo_c(slow) &lt; Bo_c(fast) in the paired "
-      "bootstrap. The same rows are in <a href=\"findings.csv\">findings.csv</a> next to this "
-      "page.</p>\n",
+      "dry A/A0 above 0 and heap below 0 (Welch); the slope of φ against Bo_loc below 0; the "
+      "paper's Bo_c inside a finite bootstrap interval; Bo_c(slow) &lt; Bo_c(fast) in the "
+      "paired bootstrap. The same rows are in <a href=\"findings.csv\">findings.csv</a> next to "
+      "this page.</p>\n",
       kDryAreaTolerance, kDryHeaveTolerance);
   body +=
       "<table><tr><th>#</th><th>paper</th><th>wetdem</th><th>verdict</th><th>reason</th>"

@@ -196,9 +196,8 @@ AccuracyTable accuracy_table(const AccuracySpec& spec, const std::vector<Accurac
                              const std::vector<std::vector<AccuracyMetrics>>& replicas);
 
 inline const std::vector<std::string>& accuracy_metric_names() {
-  static const std::vector<std::string> names{"A_over_A0",     "band_phi", "band_centre_dp",
-                                              "band_width_dp", "heave_dp", "heap_dp",
-                                              "bo_c"};
+  static const std::vector<std::string> names{
+      "A_over_A0", "band_phi", "band_centre_dp", "band_width_dp", "heave_dp", "heap_dp", "bo_c"};
   return names;
 }
 

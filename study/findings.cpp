@@ -490,8 +490,7 @@ Finding fast_heave_finding(double slow_v, double fast_v, const std::vector<Findi
   f.paper =
       fmt::format("fast shear ({:g} m/s) heaves the cohesive surface less than slow ({:g} m/s)",
                   kPaperFastV, kPaperSlowV);
-  f.quantity =
-      "heap (d_p) at the largest Bo run at both speeds, fast minus slow (Welch 95 %)";
+  f.quantity = "heap (d_p) at the largest Bo run at both speeds, fast minus slow (Welch 95 %)";
   f.figure = stem("regime_surface", fast_v);
   if (!std::isfinite(slow_v) || !std::isfinite(fast_v))
     return not_measured(

@@ -409,8 +409,9 @@ void measure_heave(RegimeAnalysis& a, const std::vector<double>& strip_y,
   }
   // The difference of the mean z_surf over `in` and over `out` in each sample, block-averaged;
   // nullopt when no sample has both.
-  auto difference = [&](const std::vector<std::size_t>& in, const std::vector<std::size_t>& out)
-      -> std::optional<std::pair<StationaryValue, int>> {
+  auto difference =
+      [&](const std::vector<std::size_t>& in,
+          const std::vector<std::size_t>& out) -> std::optional<std::pair<StationaryValue, int>> {
     std::vector<double> ts, hs;
     for (std::size_t s : samples) {
       auto mean_over = [&](const std::vector<std::size_t>& strips) {

@@ -136,9 +136,9 @@ struct Heave {
 // Step 4's heap: the central region's surface over the outer parts' (the header's definition).
 struct Heap {
   bool ok = false;
-  std::string why;           // why there is none ("" when ok)
+  std::string why;                                         // why there is none ("" when ok)
   double heap = std::numeric_limits<double>::quiet_NaN();  // m
-  double se = heap;          // m; NaN with one sample
+  double se = heap;                                        // m; NaN with one sample
   int central_strips = 0, outer_strips = 0, samples = 0;
 };
 
@@ -166,7 +166,8 @@ RegimeAnalysis classify_regime(const RegimeField& field);
 
 // Step 4. strip_y: strip centres (equally spaced); z_surf: samples x strips, row-major; t: the
 // sample times; [t0, t1]: the averaging window; y_c, w: the band at the top fitted height.
-// Fills a.strip_y, a.z_surf, a.heave and a.heap. Throws std::invalid_argument for sizes that do not match.
+// Fills a.strip_y, a.z_surf, a.heave and a.heap. Throws std::invalid_argument for sizes that do
+// not match.
 void measure_heave(RegimeAnalysis& a, const std::vector<double>& strip_y,
                    const std::vector<double>& z_surf, const std::vector<double>& t, double t0,
                    double t1);
