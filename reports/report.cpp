@@ -590,6 +590,7 @@ std::vector<Finding> report_findings(const StudyRuns& s) {
     };
     f.a_over_a0 = res("A_over_A0_stationary");
     f.heave_dp = res("heave_dp");
+    f.heap_dp = res("heap_dp");
     f.width_top_dp = res("band_width_top_dp");
     f.width_mid_dp = res("band_width_mid_dp");
     f.regime = res("regime");
@@ -617,12 +618,13 @@ std::string findings_section(Report& rep, const std::vector<Finding>& findings) 
       "runs); <b>inconclusive</b> when it does not (a single run has no interval); <b>not "
       "measured</b> when the study has no input for the row, with the reason. Rules "
       "(study/findings.hpp): dry A/A0 within 1 ± {:g} (issue 16) and heave within ± {:g} d_p; the "
-      "most cohesive runs all in the band regime, widening upward, with a heave above 0; the "
-      "weighted slope of A/A0 against γ above 0; the collapse verdict; fast minus slow dry A/A0 "
-      "above 0 and heave below 0 (Welch); the slope of φ against Bo_loc below 0; the paper's "
-      "Bo_c inside a finite bootstrap interval; Bo_c(slow) &lt; Bo_c(fast) in the paired "
-      "bootstrap. The same rows are in <a href=\"findings.csv\">findings.csv</a> next to this "
-      "page.</p>\n",
+      "most cohesive runs all in the band regime, widening upward, with a heap above 0 (the "
+      "surface within L_y/4 of the band over the rest; the heave over the band strips beside "
+      "it); the weighted slope of A/A0 against γ above 0; the collapse verdict; fast minus slow "
+      "dry A/A0 above 0 and heap below 0 (Welch); the slope of φ against Bo_loc below 0; the "
+      "paper's Bo_c inside a finite bootstrap interval; Bo_c(slow) &lt; Bo_c(fast) in the "
+      "paired bootstrap. The same rows are in <a href=\"findings.csv\">findings.csv</a> next to "
+      "this page.</p>\n",
       kDryAreaTolerance, kDryHeaveTolerance);
   body +=
       "<table><tr><th>#</th><th>paper</th><th>wetdem</th><th>verdict</th><th>reason</th>"
@@ -730,8 +732,12 @@ std::string regime_section(Report& rep, const StudyRuns& s) {
       "same window (the end of shear); a dot marks y_c of the top fitted height. Heave: mean "
       "z_surf of the strips within max(W, 1 d_p) of y_c (at least two) minus that of the flank "
       "strips, at least 2W + 2 d_p from y_c and 2 d_p from the walls; ± the block-averaged "
-      "standard error over the samples. Definitions: study/regime.hpp.</p>\n",
-      kMinR2, kBlocksWidth, 100 * kRigidTolerance);
+      "standard error over the samples. Heap: mean z_surf of the strips within L_y/{:g} of y_c "
+      "minus that of the rest, both at least 2 d_p from the walls, with the same error; it "
+      "decides the findings' heave rows, since a narrow band with a crack at the top sits in a "
+      "notch of a heaped surface (a negative heave under a positive heap). Definitions: "
+      "study/regime.hpp.</p>\n",
+      kMinR2, kBlocksWidth, 100 * kRigidTolerance, 1 / kHeapCentralFraction);
   std::set<double> widths;  // cell widths in d_p: in the labels when they differ
   for (const RunData* r : s.all)
     if (r->has_regime) widths.insert(std::round(r->regime.ly / r->regime.d_p));
@@ -1113,6 +1119,7 @@ std::string point_table_section(const StudyRuns& s) {
       {"band_phi", "band φ (bulk)"},
       {"band_bo_local", "band Bo_loc (median)"},
       {"heave_dp", "heave (d_p)"},
+      {"heap_dp", "heap (d_p)"},
       {"band_width_max_dp", "W max (d_p)"}};
   std::vector<std::string> point_keys;
   for (const RunData* r : s.all) point_keys.push_back(r->point);
