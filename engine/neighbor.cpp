@@ -79,6 +79,7 @@ void NeighborList::restore_state(const StateArchive& ar, const std::string& pref
   const double skin = ar.scalar(prefix + "skin");
   offset = std::move(off);
   partner = std::move(part);
+  rows_of_slots(offset, row);
   builds = static_cast<long>(builds_saved);
   x_at_build_ = std::move(x);
   skin_ = skin;
@@ -92,6 +93,7 @@ void NeighborList::build(const std::vector<Vec3>& x, const std::vector<double>& 
   ++builds;
   offset.assign(n + 1, 0);
   partner.clear();
+  row.clear();
   if (n == 0) return;
 
   const double r_max = *std::max_element(r.begin(), r.end());
@@ -224,6 +226,7 @@ void NeighborList::build(const std::vector<Vec3>& x, const std::vector<double>& 
       std::copy(block[t].begin(), block[t].end(), partner.begin() + offset[n * t / nt]);
     });
   }
+  rows_of_slots(offset, row);
 }
 
 bool NeighborList::needs_rebuild(const std::vector<Vec3>& x, const Box& box, int threads) const {
@@ -233,6 +236,12 @@ bool NeighborList::needs_rebuild(const std::vector<Vec3>& x, const Box& box, int
 #pragma omp parallel for num_threads(threads) if (threads > 1) reduction(|| : moved) schedule(static)
   for (std::int64_t i = 0; i < n; ++i) moved = moved || moved_too_far(i, x[i], box);
   return moved;
+}
+
+void rows_of_slots(const std::vector<std::uint32_t>& offset, std::vector<std::uint32_t>& row) {
+  row.resize(offset.empty() ? 0 : offset.back());
+  for (std::size_t i = 0; i + 1 < offset.size(); ++i)
+    std::fill(row.begin() + offset[i], row.begin() + offset[i + 1], static_cast<std::uint32_t>(i));
 }
 
 std::vector<std::pair<std::uint32_t, std::uint32_t>> brute_force_pairs(

@@ -39,6 +39,7 @@ class NeighborList {
 
   std::vector<std::uint32_t> offset;   // row i: partner[offset[i] .. offset[i+1])
   std::vector<std::uint32_t> partner;
+  std::vector<std::uint32_t> row;      // parallel to partner: the row of each slot
   long builds = 0;
 
  private:
@@ -51,6 +52,9 @@ class NeighborList {
   std::vector<std::uint32_t> cell_start_, cell_of_, order_;
   std::vector<CellPoint> cell_x_;  // positions and radii in cell order
 };
+
+// row[k] = the row of slot k of a CSR list (offset[i] <= k < offset[i + 1]).
+void rows_of_slots(const std::vector<std::uint32_t>& offset, std::vector<std::uint32_t>& row);
 
 // All pairs i < j with |r_i - r_j| < R_i + R_j + reach, by an O(N^2) search (the test oracle).
 std::vector<std::pair<std::uint32_t, std::uint32_t>> brute_force_pairs(

@@ -87,50 +87,41 @@ void pairs_reference(const PairLoop& c, std::size_t begin, std::size_t end, Vec3
   }
 }
 
-// Batched: a first pass over the rows finds the touching pairs (and the bridges across a gap)
-// and gathers what their laws read into a batch; evaluate_batch runs the laws for the whole
-// batch in SIMD lanes; a last pass adds the forces in the order of the reference loop, so the
-// sums are formed in the same order.
+// Batched: the listed pairs in pieces of a fixed number of slots, whatever their rows: a first
+// pass finds the touching pairs (and the bridges across a gap) and enters what their laws read
+// into a batch; evaluate_batch runs the laws for the whole batch in SIMD lanes; a last pass adds
+// the forces in the order of the reference loop, so the sums are formed in the same order.
+// Fixed pieces and the slots' rows (LoopArrays::row) keep the loops free of branches on where a
+// row ends, which a processor cannot predict (a row holds a few pairs).
 template <class Model>
 void pairs_batched(const PairLoop& c, std::size_t begin, std::size_t end, Vec3* __restrict F,
                    Vec3* __restrict T, std::vector<ContactRecord>* rec, ContactBatch& b) {
   const LoopArrays& a = c.a;
-  const Vec3* x = a.x;
-  const Vec3* v = a.v;
-  const Vec3* w = a.w;
-  const double* r = a.r;
-  const int* mat = a.mat;
-  const double dt = c.dt;
   const std::size_t own_lo = a.own_lo;  // rows below it are ghosts': not recorded
   // Everything the loop reads goes through local pointers: its stores (forces, the byte-sized
   // active flags) could otherwise alias the members and force reloads on every pair.
-  const std::uint32_t* off = a.off;
-  const std::uint32_t* part = a.part;
-  const PackedParticle* pos = a.pos;
-  std::uint8_t* act = a.act;
-  ContactHistory* hist = a.hist;
-  const PairParams* tab = c.table.params.data();
-  const int n_mat = c.table.n;
-  const Box box = c.box;
-  (void)r;
-  // Locals, not the closure's copies: the byte-sized stores (flags) could alias those and
-  // force reloads on every pair.
-  const std::uint32_t* const offs = off;
-  const std::uint32_t* const parts = part;
-  const PackedParticle* const packed = pos;
-  std::uint8_t* const active = act;
-  ContactHistory* const histories = hist;
-  const PairParams* const table = tab;
-  const int n_mats = n_mat;
-  const Box bx = box;
-  const Vec3* const vel = v;
-  const Vec3* const omega = w;
-  const int* const mats = mat;
+  const Vec3* const x = a.x;
+  const std::uint32_t* const rows = a.row;
+  const std::uint32_t* const parts = a.part;
+  const PackedParticle* const packed = a.pos;
+  std::uint8_t* const active = a.act;
+  ContactHistory* const histories = a.hist;
+  const PairParams* const table = c.table.params.data();
+  const int n_mats = c.table.n;
+  const Box bx = c.box;
+  const Vec3* const vel = a.v;
+  const Vec3* const omega = a.w;
+  const int* const mats = a.mat;
+  const double dt = c.dt;
   const bool uniform = n_mats == 1;
+  // The sums of the row being met: the reference forms them from zero in slot order and adds
+  // them to F[i] and T[i] once, at the row's end. Until then F[i] and T[i] do not change (a row's
+  // partners are above it), so base + sum stored after each of its contacts leaves the same value
+  // without a branch on the row's end.
   struct RowSums {
-    std::size_t row;  // the row whose sums fi, ti are being formed
-    Vec3 fi, ti;
-  } sums{begin, {}, {}};
+    std::size_t row;
+    Vec3 f_base, t_base, fi, ti;
+  } sums{static_cast<std::size_t>(-1), {}, {}, {}, {}};
   auto drain = [&b, &sums, table, dt, x, histories, F, T, rec, uniform, own_lo](int count) {
     b.n = count;
     if (uniform) evaluate_batch<Model::rolling, Model::capillary, true>(b, table, dt);
@@ -161,30 +152,34 @@ void pairs_batched(const PairLoop& c, std::size_t begin, std::size_t end, Vec3* 
       b.ftx_out[l] = h.ft.x, b.fty_out[l] = h.ft.y, b.ftz_out[l] = h.ft.z;
       b.xrx_out[l] = h.xr.x, b.xry_out[l] = h.xr.y, b.xrz_out[l] = h.xr.z;
     }
-    std::size_t row = sums.row;
-    Vec3 fi = sums.fi, ti = sums.ti;
+    RowSums s = sums;
     for (int l = 0; l < count; ++l) {
       const std::size_t i = b.row[l];
-      if (i != row) {
-        F[row] += fi;
-        T[row] += ti;
-        fi = ti = Vec3{};
-        row = i;
-      }
+      const bool fresh = i != s.row;
+      s.row = i;
+      const Vec3 fo = F[i], to = T[i];
+      s.f_base = {fresh ? fo.x : s.f_base.x, fresh ? fo.y : s.f_base.y, fresh ? fo.z : s.f_base.z};
+      s.t_base = {fresh ? to.x : s.t_base.x, fresh ? to.y : s.t_base.y, fresh ? to.z : s.t_base.z};
+      s.fi = {fresh ? 0.0 : s.fi.x, fresh ? 0.0 : s.fi.y, fresh ? 0.0 : s.fi.z};
+      s.ti = {fresh ? 0.0 : s.ti.x, fresh ? 0.0 : s.ti.y, fresh ? 0.0 : s.ti.z};
       const std::uint32_t j = b.partner[l];
       if constexpr (Model::capillary) {  // a dry batch holds no bridges across a gap
         if (b.gap[l]) {
           const Vec3 f{b.gfx[l], b.gfy[l], b.gfz[l]};
-          fi += f;
+          s.fi += f;
+          F[i] = s.f_base + s.fi;
+          T[i] = s.t_base + s.ti;
           F[j] -= f;
           if (rec && i >= own_lo) rec->push_back({x[i], x[i] - Vec3{b.dx[l], b.dy[l], b.dz[l]}, f});
           continue;
         }
       }
       const Vec3 f{b.fx[l], b.fy[l], b.fz[l]};
-      fi += f;
+      s.fi += f;
       if (rec && i >= own_lo) rec->push_back({x[i], x[i] - Vec3{b.dx[l], b.dy[l], b.dz[l]}, f});
-      ti += Vec3{b.tix[l], b.tiy[l], b.tiz[l]};
+      s.ti += Vec3{b.tix[l], b.tiy[l], b.tiz[l]};
+      F[i] = s.f_base + s.fi;
+      T[i] = s.t_base + s.ti;
       const Vec3 tj{b.tjx[l], b.tjy[l], b.tjz[l]};
       F[j] -= f;
       T[j] -= tj;
@@ -192,88 +187,82 @@ void pairs_batched(const PairLoop& c, std::size_t begin, std::size_t end, Vec3* 
       h.ft = {b.ftx_out[l], b.fty_out[l], b.ftz_out[l]};
       if constexpr (Model::rolling) h.xr = {b.xrx_out[l], b.xry_out[l], b.xrz_out[l]};
     }
-    sums = {row, fi, ti};
+    sums = s;
   };
-  // A row's pairs in pieces: first the slots of the pairs that touch or have history, without
-  // branches (about half of the listed pairs touch, a branch on it is a coin toss), then those.
+  // First the slots of the pairs that touch or have history, without branches (about half of
+  // the listed pairs touch, a branch on it is a coin toss), with what the test found; then those.
   constexpr std::uint32_t kPiece = 64;
   std::uint32_t cand[kPiece];
+  double cdx[kPiece], cdy[kPiece], cdz[kPiece], crj[kPiece];
+  std::uint8_t touch[kPiece];
   int nb = 0;
-  for (std::size_t i = begin; i < end; ++i) {
-    const PackedParticle pi = packed[i];
-    const double ri = pi.r;
-    const int mi = mats[i];
-    const Vec3 vi = vel[i], wi = omega[i];
-    const std::uint32_t k_end = offs[i + 1];
-    for (std::uint32_t k0 = offs[i]; k0 < k_end; k0 += kPiece) {
-      const std::uint32_t k1 = std::min(k_end, k0 + kPiece);
-      int m = 0;
-      for (std::uint32_t k = k0; k < k1; ++k) {
-        const PackedParticle pj = packed[parts[k]];
-        const Vec3 d = bx.min_image({pi.x - pj.x, pi.y - pj.y, pi.z - pj.z});
-        const double rsum = ri + pj.r;
-        cand[m] = k;
-        m += (norm2(d) < rsum * rsum) | active[k];
-      }
-      for (int c = 0; c < m; ++c) {
-        const std::uint32_t k = cand[c];
-        const std::uint32_t j = parts[k];
-        const PackedParticle pj = packed[j];
-        const Vec3 d = bx.min_image({pi.x - pj.x, pi.y - pj.y, pi.z - pj.z});
-        const double r2 = norm2(d);
-        const double rsum = ri + pj.r;
-        const int p = mi * n_mats + mats[j];
-        std::uint8_t gap = 0;
-        Vec3 f_gap;
-        ContactHistory& h = histories[k];
-        if (r2 >= rsum * rsum) {
-          // Apart with history: only a bridge formed earlier acts, until it ruptures.
-          if (h.touching) h = ContactHistory{Vec3{}, Vec3{}, h.bridge, 0};
-          active[k] = h.bridge;
-          if constexpr (!Model::capillary) continue;
-          if (!h.bridge) continue;
-          const double dist = std::sqrt(r2);
-          f_gap = bridge_across_gap(table[p], h, dist - rsum, ri * pj.r / rsum, (1.0 / dist) * d);
-          active[k] = h.bridge;
-          gap = 1;
-        } else {
-          active[k] = 1;
-          h.touching = 1;
-          if constexpr (Model::capillary) {
-            if (table[p].bridges()) h.bridge = 1;
-          }
-        }
-        const int l = nb++;
-        const Vec3 vj = vel[j], wj = omega[j];
-        b.dx[l] = d.x, b.dy[l] = d.y, b.dz[l] = d.z;
-        b.ri[l] = ri, b.rj[l] = pj.r;
-        b.vx[l] = vi.x - vj.x, b.vy[l] = vi.y - vj.y, b.vz[l] = vi.z - vj.z;
-        b.wix[l] = wi.x, b.wiy[l] = wi.y, b.wiz[l] = wi.z;
-        b.wjx[l] = wj.x, b.wjy[l] = wj.y, b.wjz[l] = wj.z;
-        b.ftx[l] = h.ft.x, b.fty[l] = h.ft.y, b.ftz[l] = h.ft.z;
-        if constexpr (Model::rolling) b.xrx[l] = h.xr.x, b.xry[l] = h.xr.y, b.xrz[l] = h.xr.z;
-        b.row[l] = static_cast<std::uint32_t>(i);
-        b.partner[l] = j;
-        b.slot[l] = k;
-        b.param[l] = static_cast<std::uint32_t>(p);
+  const std::uint32_t k_begin = a.off[begin], k_end = a.off[end];
+  for (std::uint32_t k0 = k_begin; k0 < k_end; k0 += kPiece) {
+    const std::uint32_t k1 = std::min(k_end, k0 + kPiece);
+    int m = 0;
+    for (std::uint32_t k = k0; k < k1; ++k) {
+      const PackedParticle pi = packed[rows[k]];
+      const PackedParticle pj = packed[parts[k]];
+      const Vec3 d = bx.min_image({pi.x - pj.x, pi.y - pj.y, pi.z - pj.z});
+      const double rsum = pi.r + pj.r;
+      const std::uint8_t t = norm2(d) < rsum * rsum;
+      cand[m] = k;
+      cdx[m] = d.x, cdy[m] = d.y, cdz[m] = d.z, crj[m] = pj.r;
+      touch[m] = t;
+      m += t | active[k];
+    }
+    for (int q = 0; q < m; ++q) {
+      const std::uint32_t k = cand[q];
+      const std::uint32_t i = rows[k];
+      const std::uint32_t j = parts[k];
+      const double ri = packed[i].r, rj = crj[q];
+      const int p = mats[i] * n_mats + mats[j];
+      std::uint8_t gap = 0;
+      Vec3 f_gap;
+      ContactHistory& h = histories[k];
+      if (!touch[q]) {
+        // Apart with history: only a bridge formed earlier acts, until it ruptures.
+        if (h.touching) h = ContactHistory{Vec3{}, Vec3{}, h.bridge, 0};
+        active[k] = h.bridge;
+        if constexpr (!Model::capillary) continue;
+        if (!h.bridge) continue;
+        const Vec3 d{cdx[q], cdy[q], cdz[q]};
+        const double rsum = ri + rj;
+        const double dist = std::sqrt(norm2(d));
+        f_gap = bridge_across_gap(table[p], h, dist - rsum, ri * rj / rsum, (1.0 / dist) * d);
+        active[k] = h.bridge;
+        gap = 1;
+      } else {
+        active[k] = 1;
+        h.touching = 1;
         if constexpr (Model::capillary) {
-          b.gap[l] = gap;
-          b.gfx[l] = f_gap.x, b.gfy[l] = f_gap.y, b.gfz[l] = f_gap.z;
+          if (table[p].bridges()) h.bridge = 1;
         }
-        if (nb == ContactBatch::kCapacity) {
-          drain(nb);
-          nb = 0;
-        }
+      }
+      const int l = nb++;
+      const Vec3 vi = vel[i], vj = vel[j], wi = omega[i], wj = omega[j];
+      b.dx[l] = cdx[q], b.dy[l] = cdy[q], b.dz[l] = cdz[q];
+      b.ri[l] = ri, b.rj[l] = rj;
+      b.vx[l] = vi.x - vj.x, b.vy[l] = vi.y - vj.y, b.vz[l] = vi.z - vj.z;
+      b.wix[l] = wi.x, b.wiy[l] = wi.y, b.wiz[l] = wi.z;
+      b.wjx[l] = wj.x, b.wjy[l] = wj.y, b.wjz[l] = wj.z;
+      b.ftx[l] = h.ft.x, b.fty[l] = h.ft.y, b.ftz[l] = h.ft.z;
+      if constexpr (Model::rolling) b.xrx[l] = h.xr.x, b.xry[l] = h.xr.y, b.xrz[l] = h.xr.z;
+      b.row[l] = i;
+      b.partner[l] = j;
+      b.slot[l] = k;
+      b.param[l] = static_cast<std::uint32_t>(p);
+      if constexpr (Model::capillary) {
+        b.gap[l] = gap;
+        b.gfx[l] = f_gap.x, b.gfy[l] = f_gap.y, b.gfz[l] = f_gap.z;
+      }
+      if (nb == ContactBatch::kCapacity) {
+        drain(nb);
+        nb = 0;
       }
     }
   }
   drain(nb);
-  // The last row's sums. An empty range (no particles, or a thread's domain without any when
-  // there are more threads than particles) has no row to add them to.
-  if (begin < end) {
-    F[sums.row] += sums.fi;
-    T[sums.row] += sums.ti;
-  }
 }
 
 // Walls: the same laws with R* = R_i, m* = m_i, lever 2R for rolling, R_eff = 2R, for the

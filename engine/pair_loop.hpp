@@ -15,6 +15,7 @@ namespace wetdem {
 struct LoopArrays {
   const std::uint32_t* off;   // rows [0, rows) of pairs
   const std::uint32_t* part;
+  const std::uint32_t* row;   // parallel to part: each slot's row
   const PackedParticle* pos;
   std::uint8_t* act;
   ContactHistory* hist;

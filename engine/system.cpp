@@ -324,7 +324,7 @@ void System::compute_forces() {
 template <class Model>
 void System::force_loop(bool kick) {
   const std::size_t n = p_.size();
-  const LoopArrays a{nlist_.offset.data(), nlist_.partner.data(), pos_.data(), active_.data(),
+  const LoopArrays a{nlist_.offset.data(), nlist_.partner.data(), nlist_.row.data(), pos_.data(), active_.data(),
                      hist_.data(), p_.x.data(), p_.v.data(), p_.w.data(), p_.r.data(),
                      p_.material.data(), p_.f.data(), p_.t.data(), n, 0, n,
                      wall_candidates_.data(), wall_hist_.data(), n};

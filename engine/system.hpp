@@ -215,6 +215,7 @@ class System {
     std::vector<Packed> pos;
     std::vector<std::uint32_t> offset, partner;  // local rows and partners; a pair's row is its
                                                  // smaller global index, as in nlist_
+    std::vector<std::uint32_t> row;              // the local row of each slot
     std::vector<ContactHistory> hist;
     std::vector<std::uint8_t> active;
     std::vector<std::vector<std::uint32_t>> wall_candidates;  // local indices, owned only

@@ -20,7 +20,7 @@ void System::force_loop_domains() {
       Domain& d = domains_[dom];
       Particles& q = d.p;
       const std::size_t lo = d.lo, hi = d.lo + (d.end - d.begin);
-      const LoopArrays a{d.offset.data(), d.partner.data(), d.pos.data(), d.active.data(),
+      const LoopArrays a{d.offset.data(), d.partner.data(), d.row.data(), d.pos.data(), d.active.data(),
                          d.hist.data(), q.x.data(), q.v.data(), q.w.data(), q.r.data(),
                          q.material.data(), q.f.data(), q.t.data(), q.size(), lo, hi,
                          d.wall_candidates.data(), d.wall_hist.data(), hi - lo};
@@ -102,6 +102,7 @@ void System::split_domains() {
         }
       d.offset[l + 1] = static_cast<std::uint32_t>(d.partner.size());
     }
+    rows_of_slots(d.offset, d.row);
     d.wall_candidates.assign(nw, {});
     d.wall_hist.resize(nw * n_own);
     for (std::size_t w = 0; w < nw; ++w) {
