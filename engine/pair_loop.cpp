@@ -193,7 +193,7 @@ void pairs_batched(const PairLoop& c, std::size_t begin, std::size_t end, Vec3* 
   // the listed pairs touch, a branch on it is a coin toss), with what the test found; then those.
   constexpr std::uint32_t kPiece = 64;
   std::uint32_t cand[kPiece];
-  double cdx[kPiece], cdy[kPiece], cdz[kPiece], crj[kPiece];
+  double cdx[kPiece], cdy[kPiece], cdz[kPiece];
   std::uint8_t touch[kPiece];
   int nb = 0;
   const std::uint32_t k_begin = a.off[begin], k_end = a.off[end];
@@ -207,7 +207,7 @@ void pairs_batched(const PairLoop& c, std::size_t begin, std::size_t end, Vec3* 
       const double rsum = pi.r + pj.r;
       const std::uint8_t t = norm2(d) < rsum * rsum;
       cand[m] = k;
-      cdx[m] = d.x, cdy[m] = d.y, cdz[m] = d.z, crj[m] = pj.r;
+      cdx[m] = d.x, cdy[m] = d.y, cdz[m] = d.z;
       touch[m] = t;
       m += t | active[k];
     }
@@ -215,8 +215,8 @@ void pairs_batched(const PairLoop& c, std::size_t begin, std::size_t end, Vec3* 
       const std::uint32_t k = cand[q];
       const std::uint32_t i = rows[k];
       const std::uint32_t j = parts[k];
-      const double ri = packed[i].r, rj = crj[q];
-      const int p = mats[i] * n_mats + mats[j];
+      const double ri = packed[i].r, rj = packed[j].r;
+      const int p = uniform ? 0 : mats[i] * n_mats + mats[j];
       std::uint8_t gap = 0;
       Vec3 f_gap;
       ContactHistory& h = histories[k];

@@ -276,17 +276,22 @@ void System::step() {
   const std::size_t n = p_.size();
   const bool periodic = box_.any_periodic();
   pos_.resize(n);
-  // The first half-kick and the drift, with the rebuild check and the packed positions in the
-  // same pass; then the forces, ending with the second half-kick.
+  // The last step's end (gravity and its second half-kick, left pending by force_loop), the first
+  // half-kick and the drift, with the rebuild check and the packed positions in the same pass;
+  // then the forces.
   bool moved = !nlist_.built_for(p_.size());
   {
     Vec3* __restrict x = p_.x.data();
     Vec3* __restrict v = p_.v.data();
     Vec3* __restrict w = p_.w.data();
     Packed* __restrict pos = pos_.data();
-    const Vec3* f = p_.f.data();
+    Vec3* __restrict f = p_.f.data();
     const Vec3* t = p_.t.data();
     const double* r = p_.r.data();
+    const double* m = p_.m.data();
+    const bool pending = p_kick_pending_;
+    const double hp = pending_h_;
+    const Vec3 g = gravity_;
     const double* inv_m = p_.inv_m.data();
     const double* inv_i = p_.inv_i.data();
     const auto* fixed = p_.fixed.data();
@@ -294,6 +299,7 @@ void System::step() {
     const double dt = dt_;
     const NeighborList& nl = nlist_;
     for (std::size_t i = 0; i < n; ++i) {
+      if (pending) end_step(f[i], v[i], w[i], t[i], m[i], g, !fixed[i], hp, inv_m[i], inv_i[i]);
       if (!fixed[i]) half_kick(v[i], w[i], f[i], t[i], h, inv_m[i], inv_i[i]);
       const Vec3 xi = drift(x[i], v[i], dt, box, periodic);
       x[i] = xi;
@@ -301,6 +307,7 @@ void System::step() {
       moved = moved || nl.moved_too_far(i, xi, box);
     }
   }
+  p_kick_pending_ = false;
   ++steps_;
   time_ = static_cast<double>(steps_) * dt_;
   for (auto& w : walls_) w.point += dt_ * w.velocity;
@@ -333,10 +340,24 @@ void System::force_loop(bool kick) {
   batch_.resize(1);
   contact_loop<Model>({a, table_, box_, dt_, walls_, reference_kernel_}, batch_[0],
                         record_ ? &records_ : nullptr, wall_force_.data());
-  const double h = 0.5 * dt_;
+  if (kick) {
+    // Gravity and the second half-kick are left to the next step's first pass over the particles
+    // (or to sync()), as in the threaded step, which saves a pass over them.
+    p_kick_pending_ = true;
+    pending_h_ = 0.5 * dt_;
+    return;
+  }
   for (std::size_t i = 0; i < n; ++i)
-    end_step(p_.f[i], p_.v[i], p_.w[i], p_.t[i], p_.m[i], gravity_, kick && !p_.fixed[i], h,
+    end_step(p_.f[i], p_.v[i], p_.w[i], p_.t[i], p_.m[i], gravity_, false, 0.5 * dt_, p_.inv_m[i],
+             p_.inv_i[i]);
+}
+
+void System::finish_pending_kick() {
+  const std::size_t n = p_.size();
+  for (std::size_t i = 0; i < n; ++i)
+    end_step(p_.f[i], p_.v[i], p_.w[i], p_.t[i], p_.m[i], gravity_, !p_.fixed[i], pending_h_,
              p_.inv_m[i], p_.inv_i[i]);
+  p_kick_pending_ = false;
 }
 
 void System::set_threads(int threads) {

@@ -154,9 +154,13 @@ class System {
   // A threaded run keeps its state in the domains between rebuilds; this brings p_, hist_,
   // active_ and wall_hist_ up to date before they are read. They are a cache of the domains'
   // state there, which is why a const accessor may fill them.
+  // On one thread p_ itself may lack the last step's gravity and second half-kick (force_loop
+  // leaves them to the next step's first pass); this applies them too.
   void sync() const {
     if (domains_live_ && !synced_) const_cast<System*>(this)->gather_domains();
+    if (p_kick_pending_) const_cast<System*>(this)->finish_pending_kick();
   }
+  void finish_pending_kick();
   void rebuild_neighbors();
   void sort_particles(std::vector<std::uint32_t>& order) const;
   void refresh_packed_positions();
@@ -228,7 +232,8 @@ class System {
   bool domains_live_ = false;  // the domains hold the state (threads_ > 1)
   bool synced_ = true;         // p_, hist_, active_, wall_hist_ equal the domains' state
   bool kick_pending_ = false;  // the domains' last forces still lack gravity and the half-kick
-  double pending_h_ = 0;       // of that step: dt / 2
+  double pending_h_ = 0;       // of that step: dt / 2 (also of p_kick_pending_)
+  bool p_kick_pending_ = false;  // one thread: p_'s last forces lack gravity and the half-kick
   std::vector<ContactRecord> records_;
 };
 

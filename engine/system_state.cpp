@@ -232,6 +232,7 @@ void System::restore_state(const StateArchive& ar, const std::string& prefix) {
   domains_live_ = false;  // split again from the restored state at the next step
   synced_ = true;
   kick_pending_ = false;
+  p_kick_pending_ = false;
 }
 
 }  // namespace wetdem
