@@ -233,8 +233,12 @@ void pairs_batched(const PairLoop& c, std::size_t begin, std::size_t end, Vec3* 
         active[k] = h.bridge;
         gap = 1;
       } else {
-        active[k] = 1;
-        h.touching = 1;
+        // A pair touching in the last step already has both flags (active is set whenever
+        // touching is): most contacts last many steps, so the stores are skipped.
+        if (!h.touching) {
+          active[k] = 1;
+          h.touching = 1;
+        }
         if constexpr (Model::capillary) {
           if (table[p].bridges()) h.bridge = 1;
         }

@@ -298,13 +298,34 @@ void System::step() {
     const Box box = box_;
     const double dt = dt_;
     const NeighborList& nl = nlist_;
+    // The kicks of free particles by selects, not branches: the glued grains among the free
+    // ones follow no pattern a processor can predict. The same arithmetic as end_step() and
+    // half_kick().
+    const auto pick = [](bool c, const Vec3& a, const Vec3& b) {
+      return Vec3{c ? a.x : b.x, c ? a.y : b.y, c ? a.z : b.z};
+    };
     for (std::size_t i = 0; i < n; ++i) {
-      if (pending) end_step(f[i], v[i], w[i], t[i], m[i], g, !fixed[i], hp, inv_m[i], inv_i[i]);
-      if (!fixed[i]) half_kick(v[i], w[i], f[i], t[i], h, inv_m[i], inv_i[i]);
-      const Vec3 xi = drift(x[i], v[i], dt, box, periodic);
+      const bool free = !fixed[i];
+      Vec3 fi = f[i], vi = v[i], wi = w[i];
+      const Vec3 ti = t[i];
+      if (pending) {
+        fi += m[i] * g;
+        f[i] = fi;
+        Vec3 vk = vi, wk = wi;
+        half_kick(vk, wk, fi, ti, hp, inv_m[i], inv_i[i]);
+        vi = pick(free, vk, vi);
+        wi = pick(free, wk, wi);
+      }
+      Vec3 vk = vi, wk = wi;
+      half_kick(vk, wk, fi, ti, h, inv_m[i], inv_i[i]);
+      vi = pick(free, vk, vi);
+      wi = pick(free, wk, wi);
+      v[i] = vi;
+      w[i] = wi;
+      const Vec3 xi = drift(x[i], vi, dt, box, periodic);
       x[i] = xi;
       pos[i] = {xi.x, xi.y, xi.z, r[i]};
-      moved = moved || nl.moved_too_far(i, xi, box);
+      moved |= nl.moved_too_far(i, xi, box);
     }
   }
   p_kick_pending_ = false;
