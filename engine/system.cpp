@@ -235,8 +235,42 @@ void System::rebuild_neighbors() {
     hist_[k] = c.h;
     active_[k] = 1;
   }
+  drop_unreachable_pairs();
   refresh_packed_positions();
   find_wall_candidates();
+}
+
+void System::drop_unreachable_pairs() {
+  // The list reaches R_i + R_j + skin + s_c, so that a bridge stays listed until it ruptures; but
+  // a bridge forms only at contact, and before the next rebuild no particle moves more than
+  // skin/2. A pair without history farther apart than R_i + R_j + skin can therefore neither
+  // touch nor hold a bridge until then: its force is zero in every step, and it is dropped from
+  // the list (about half the listed pairs of a wet bed), so the pair loop does not test it. The
+  // margin covers the round-off of the distances. Dry, the list holds no such pair.
+  if (reach_ <= skin_) return;
+  const std::size_t n = p_.size();
+  const double margin = skin_ * (1.0 + 1e-6);
+  std::vector<std::uint32_t>& off = nlist_.offset;
+  std::vector<std::uint32_t>& part = nlist_.partner;
+  std::uint32_t kept = 0, k = 0;
+  for (std::size_t i = 0; i < n; ++i) {
+    const std::uint32_t k_end = off[i + 1];
+    off[i] = kept;
+    for (; k < k_end; ++k) {
+      const std::uint32_t j = part[k];
+      const double cut = p_.r[i] + p_.r[j] + margin;
+      if (!active_[k] && norm2(box_.min_image(p_.x[i] - p_.x[j])) >= cut * cut) continue;
+      part[kept] = j;
+      hist_[kept] = hist_[k];
+      active_[kept] = active_[k];
+      ++kept;
+    }
+  }
+  if (n > 0) off[n] = kept;
+  part.resize(kept);
+  hist_.resize(kept);
+  active_.resize(kept);
+  rows_of_slots(off, nlist_.row);
 }
 
 void System::refresh_packed_positions() {

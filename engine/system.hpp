@@ -164,6 +164,7 @@ class System {
   void rebuild_neighbors();
   void sort_particles(std::vector<std::uint32_t>& order) const;
   void refresh_packed_positions();
+  void drop_unreachable_pairs();
   void find_wall_candidates();
   void apply_order(const std::vector<std::uint32_t>& order);
 
