@@ -20,18 +20,28 @@ struct Box {
   bool any_periodic() const { return periodic[0] || periodic[1] || periodic[2]; }
 
   // Positions are wrapped into the box, so a difference is within one length of its image.
+  // Component by component, not through Vec3::operator[]: an indexed vector is kept in memory,
+  // and the hot loops would wait on its store and reload.
   Vec3 min_image(Vec3 d) const {
-    for (int k = 0; k < 3; ++k)
-      if (periodic[k]) {
-        if (d[k] > 0.5 * len[k]) d[k] -= len[k];
-        else if (d[k] < -0.5 * len[k]) d[k] += len[k];
-      }
+    if (periodic[0]) d.x = image(d.x, len.x);
+    if (periodic[1]) d.y = image(d.y, len.y);
+    if (periodic[2]) d.z = image(d.z, len.z);
     return d;
   }
   void wrap(Vec3& x) const {
-    for (int k = 0; k < 3; ++k)
-      if (periodic[k]) x[k] -= len[k] * std::floor((x[k] - lo[k]) * inv_len[k]);
+    if (periodic[0]) x.x -= len.x * std::floor((x.x - lo.x) * inv_len.x);
+    if (periodic[1]) x.y -= len.y * std::floor((x.y - lo.y) * inv_len.y);
+    if (periodic[2]) x.z -= len.z * std::floor((x.z - lo.z) * inv_len.z);
   }
+
+ private:
+  static double image(double d, double l) {
+    if (d > 0.5 * l) return d - l;
+    if (d < -0.5 * l) return d + l;
+    return d;
+  }
+
+ public:
 };
 
 }  // namespace wetdem

@@ -24,8 +24,14 @@ class NeighborList {
   // built for n particles, and particle i at x has moved more than skin/2 since.
   bool built_for(std::size_t n) const { return x_at_build_.size() == n; }
   bool moved_too_far(std::size_t i, const Vec3& x, const Box& box) const {
-    return norm2(box.min_image(x - x_at_build_[i])) > 0.25 * skin_ * skin_;
+    return too_far(displacement2(i, x, box));
   }
+  // Its two halves, for a caller that keeps the largest displacement in a register instead of a
+  // flag (a NaN displacement is never too far, as in moved_too_far).
+  double displacement2(std::size_t i, const Vec3& x, const Box& box) const {
+    return norm2(box.min_image(x - x_at_build_[i]));
+  }
+  bool too_far(double displacement2) const { return displacement2 > 0.25 * skin_ * skin_; }
 
   std::size_t size() const { return offset.empty() ? 0 : offset.size() - 1; }
   std::size_t pairs() const { return partner.size(); }

@@ -313,7 +313,8 @@ void System::step() {
   // The last step's end (gravity and its second half-kick, left pending by force_loop), the first
   // half-kick and the drift, with the rebuild check and the packed positions in the same pass;
   // then the forces.
-  bool moved = !nlist_.built_for(p_.size());
+  const bool unbuilt = !nlist_.built_for(p_.size());
+  double far = 0;  // the largest squared displacement since the list was built
   {
     Vec3* __restrict x = p_.x.data();
     Vec3* __restrict v = p_.v.data();
@@ -357,16 +358,16 @@ void System::step() {
       v[i] = vi;
       w[i] = wi;
       const Vec3 xi = drift(x[i], vi, dt, box, periodic);
-      x[i] = xi;
-      pos[i] = {xi.x, xi.y, xi.z, r[i]};
-      moved |= nl.moved_too_far(i, xi, box);
+      x[i].x = xi.x, x[i].y = xi.y, x[i].z = xi.z;
+      pos[i].x = xi.x, pos[i].y = xi.y, pos[i].z = xi.z, pos[i].r = r[i];
+      far = std::max(far, nl.displacement2(i, xi, box));
     }
   }
   p_kick_pending_ = false;
   ++steps_;
   time_ = static_cast<double>(steps_) * dt_;
   for (auto& w : walls_) w.point += dt_ * w.velocity;
-  if (moved) rebuild_neighbors();
+  if (unbuilt || nlist_.too_far(far)) rebuild_neighbors();
   std::visit([this](auto model) { force_loop<decltype(model)>(true); }, model_);
 }
 
