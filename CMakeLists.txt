@@ -98,10 +98,11 @@ endif()
 # floating-point exceptions (they are never enabled): the same results, and the branch-free
 # contact batch (engine/contact/batch.hpp) may compute both sides of a select, so it vectorises.
 target_compile_options(wetdem_engine PRIVATE -fno-math-errno -fno-trapping-math)
-# The contact batch: pre-allocation instruction scheduling (see engine/contact/batch.cpp); GCC's
-# flags (clang builds only the fuzz targets).
+# The contact batch and the pair loop: pre-allocation instruction scheduling (see
+# engine/contact/batch.cpp; the pair loop's passes gain about 3 % dry); GCC's flags (clang builds
+# only the fuzz targets). Scheduling does not change results.
 if(CMAKE_CXX_COMPILER_ID STREQUAL "GNU")
-  set_source_files_properties(engine/contact/batch.cpp PROPERTIES
+  set_source_files_properties(engine/contact/batch.cpp engine/pair_loop.cpp PROPERTIES
     COMPILE_OPTIONS "-fschedule-insns;-fsched-pressure")
 endif()
 target_link_libraries(wetdem_engine PUBLIC OpenMP::OpenMP_CXX tomlplusplus::tomlplusplus fmt::fmt
