@@ -333,31 +333,9 @@ void System::step() {
     const Box box = box_;
     const double dt = dt_;
     const NeighborList& nl = nlist_;
-    // The kicks of free particles by selects, not branches: the glued grains among the free
-    // ones follow no pattern a processor can predict. The same arithmetic as end_step() and
-    // half_kick().
-    const auto pick = [](bool c, const Vec3& a, const Vec3& b) {
-      return Vec3{c ? a.x : b.x, c ? a.y : b.y, c ? a.z : b.z};
-    };
     for (std::size_t i = 0; i < n; ++i) {
-      const bool free = !fixed[i];
-      Vec3 fi = f[i], vi = v[i], wi = w[i];
-      const Vec3 ti = t[i];
-      if (pending) {
-        fi += m[i] * g;
-        f[i] = fi;
-        Vec3 vk = vi, wk = wi;
-        half_kick(vk, wk, fi, ti, hp, inv_m[i], inv_i[i]);
-        vi = pick(free, vk, vi);
-        wi = pick(free, wk, wi);
-      }
-      Vec3 vk = vi, wk = wi;
-      half_kick(vk, wk, fi, ti, h, inv_m[i], inv_i[i]);
-      vi = pick(free, vk, vi);
-      wi = pick(free, wk, wi);
-      v[i] = vi;
-      w[i] = wi;
-      const Vec3 xi = drift(x[i], vi, dt, box, periodic);
+      start_step(f[i], v[i], w[i], t[i], m[i], g, !fixed[i], pending, hp, h, inv_m[i], inv_i[i]);
+      const Vec3 xi = drift(x[i], v[i], dt, box, periodic);
       x[i].x = xi.x, x[i].y = xi.y, x[i].z = xi.z;
       pos[i].x = xi.x, pos[i].y = xi.y, pos[i].z = xi.z, pos[i].r = r[i];
       far = std::max(far, nl.displacement2(i, xi, box));

@@ -205,8 +205,8 @@ void System::step_domains() {
   const bool periodic = box_.any_periodic();
   const Box box = box_;
   const NeighborList& nl = nlist_;
-  bool moved = false;
-#pragma omp parallel num_threads(threads_) reduction(|| : moved)
+  double far = 0;  // the largest squared displacement since the list was built
+#pragma omp parallel num_threads(threads_) reduction(max : far)
   {
     for_each_share(domains_.size(), [&](std::size_t dom) {
       Domain& d = domains_[dom];
@@ -219,13 +219,13 @@ void System::step_domains() {
       Vec3* __restrict f = q.f.data();
       const Vec3* t = q.t.data();
       for (std::size_t i = lo; i < hi; ++i) {
-        if (pending)  // the last step's end: gravity and its second half-kick
-          end_step(f[i], v[i], w[i], t[i], q.m[i], g, !q.fixed[i], hp, q.inv_m[i], q.inv_i[i]);
-        if (!q.fixed[i]) half_kick(v[i], w[i], f[i], t[i], h, q.inv_m[i], q.inv_i[i]);
+        // With `pending`, the last step's end first: gravity and its second half-kick.
+        start_step(f[i], v[i], w[i], t[i], q.m[i], g, !q.fixed[i], pending, hp, h, q.inv_m[i],
+                   q.inv_i[i]);
         const Vec3 xi = drift(x[i], v[i], dt, box, periodic);
-        x[i] = xi;
-        pos[i] = {xi.x, xi.y, xi.z, q.r[i]};
-        moved = moved || nl.moved_too_far(b + i - lo, xi, box);
+        x[i].x = xi.x, x[i].y = xi.y, x[i].z = xi.z;
+        pos[i].x = xi.x, pos[i].y = xi.y, pos[i].z = xi.z, pos[i].r = q.r[i];
+        far = std::max(far, nl.displacement2(b + i - lo, xi, box));
       }
       for (std::size_t k = 0; k < d.exports.size(); ++k) {
         const std::uint32_t i = d.exports[k];
@@ -249,7 +249,7 @@ void System::step_domains() {
   ++steps_;
   time_ = static_cast<double>(steps_) * dt_;
   for (auto& wl : walls_) wl.point += dt_ * wl.velocity;
-  if (moved) {
+  if (nl.too_far(far)) {
     gather_domains();
     rebuild_neighbors();
     split_domains();
