@@ -140,8 +140,9 @@ class System {
   static int saved_threads(const StateArchive& ar, const std::string& prefix = "system/");
 
  private:
-  // The forces at the current state on one thread; with `kick`, it ends with the second
-  // half-kick (the velocity Verlet step's last part).
+  // The forces at the current state on one thread, with gravity; with `kick` (a step), gravity
+  // and the second half-kick (the velocity Verlet step's last part) are left pending
+  // (p_kick_pending_) for the next step's first pass or sync().
   template <class Model>
   void force_loop(bool kick);
   // A step on more than one thread: each thread steps its own domain (below;
