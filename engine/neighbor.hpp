@@ -24,8 +24,14 @@ class NeighborList {
   // built for n particles, and particle i at x has moved more than skin/2 since.
   bool built_for(std::size_t n) const { return x_at_build_.size() == n; }
   bool moved_too_far(std::size_t i, const Vec3& x, const Box& box) const {
-    return norm2(box.min_image(x - x_at_build_[i])) > 0.25 * skin_ * skin_;
+    return too_far(displacement2(i, x, box));
   }
+  // Its two halves, for a caller that keeps the largest displacement in a register instead of a
+  // flag (a NaN displacement is never too far, as in moved_too_far).
+  double displacement2(std::size_t i, const Vec3& x, const Box& box) const {
+    return norm2(box.min_image(x - x_at_build_[i]));
+  }
+  bool too_far(double displacement2) const { return displacement2 > 0.25 * skin_ * skin_; }
 
   std::size_t size() const { return offset.empty() ? 0 : offset.size() - 1; }
   std::size_t pairs() const { return partner.size(); }
@@ -39,6 +45,7 @@ class NeighborList {
 
   std::vector<std::uint32_t> offset;   // row i: partner[offset[i] .. offset[i+1])
   std::vector<std::uint32_t> partner;
+  std::vector<std::uint32_t> row;      // parallel to partner: the row of each slot
   long builds = 0;
 
  private:
@@ -51,6 +58,9 @@ class NeighborList {
   std::vector<std::uint32_t> cell_start_, cell_of_, order_;
   std::vector<CellPoint> cell_x_;  // positions and radii in cell order
 };
+
+// row[k] = the row of slot k of a CSR list (offset[i] <= k < offset[i + 1]).
+void rows_of_slots(const std::vector<std::uint32_t>& offset, std::vector<std::uint32_t>& row);
 
 // All pairs i < j with |r_i - r_j| < R_i + R_j + reach, by an O(N^2) search (the test oracle).
 std::vector<std::pair<std::uint32_t, std::uint32_t>> brute_force_pairs(

@@ -258,8 +258,42 @@ void System::rebuild_neighbors() {
     hist_[k] = c.h;
     active_[k] = 1;
   }
+  drop_unreachable_pairs();
   refresh_packed_positions();
   find_wall_candidates();
+}
+
+void System::drop_unreachable_pairs() {
+  // The list reaches R_i + R_j + skin + s_c, so that a bridge stays listed until it ruptures; but
+  // a bridge forms only at contact, and before the next rebuild no particle moves more than
+  // skin/2. A pair without history farther apart than R_i + R_j + skin can therefore neither
+  // touch nor hold a bridge until then: its force is zero in every step, and it is dropped from
+  // the list (about half the listed pairs of a wet bed), so the pair loop does not test it. The
+  // margin covers the round-off of the distances. Dry, the list holds no such pair.
+  if (reach_ <= skin_) return;
+  const std::size_t n = p_.size();
+  const double margin = skin_ * (1.0 + 1e-6);
+  std::vector<std::uint32_t>& off = nlist_.offset;
+  std::vector<std::uint32_t>& part = nlist_.partner;
+  std::uint32_t kept = 0, k = 0;
+  for (std::size_t i = 0; i < n; ++i) {
+    const std::uint32_t k_end = off[i + 1];
+    off[i] = kept;
+    for (; k < k_end; ++k) {
+      const std::uint32_t j = part[k];
+      const double cut = p_.r[i] + p_.r[j] + margin;
+      if (!active_[k] && norm2(box_.min_image(p_.x[i] - p_.x[j])) >= cut * cut) continue;
+      part[kept] = j;
+      hist_[kept] = hist_[k];
+      active_[kept] = active_[k];
+      ++kept;
+    }
+  }
+  if (n > 0) off[n] = kept;
+  part.resize(kept);
+  hist_.resize(kept);
+  active_.resize(kept);
+  rows_of_slots(off, nlist_.row);
 }
 
 void System::refresh_packed_positions() {
@@ -299,17 +333,23 @@ void System::step() {
   const std::size_t n = p_.size();
   const bool periodic = box_.any_periodic();
   pos_.resize(n);
-  // The first half-kick and the drift, with the rebuild check and the packed positions in the
-  // same pass; then the forces, ending with the second half-kick.
-  bool moved = !nlist_.built_for(p_.size());
+  // The last step's end (gravity and its second half-kick, left pending by force_loop), the first
+  // half-kick and the drift, with the rebuild check and the packed positions in the same pass;
+  // then the forces.
+  const bool unbuilt = !nlist_.built_for(p_.size());
+  double far = 0;  // the largest squared displacement since the list was built
   {
     Vec3* __restrict x = p_.x.data();
     Vec3* __restrict v = p_.v.data();
     Vec3* __restrict w = p_.w.data();
     Packed* __restrict pos = pos_.data();
-    const Vec3* f = p_.f.data();
+    Vec3* __restrict f = p_.f.data();
     const Vec3* t = p_.t.data();
     const double* r = p_.r.data();
+    const double* m = p_.m.data();
+    const bool pending = p_kick_pending_;
+    const double hp = pending_h_;
+    const Vec3 g = gravity_;
     const double* inv_m = p_.inv_m.data();
     const double* inv_i = p_.inv_i.data();
     const auto* fixed = p_.fixed.data();
@@ -317,17 +357,18 @@ void System::step() {
     const double dt = dt_;
     const NeighborList& nl = nlist_;
     for (std::size_t i = 0; i < n; ++i) {
-      if (!fixed[i]) half_kick(v[i], w[i], f[i], t[i], h, inv_m[i], inv_i[i]);
+      start_step(f[i], v[i], w[i], t[i], m[i], g, !fixed[i], pending, hp, h, inv_m[i], inv_i[i]);
       const Vec3 xi = drift(x[i], v[i], dt, box, periodic);
-      x[i] = xi;
-      pos[i] = {xi.x, xi.y, xi.z, r[i]};
-      moved = moved || nl.moved_too_far(i, xi, box);
+      x[i].x = xi.x, x[i].y = xi.y, x[i].z = xi.z;
+      pos[i].x = xi.x, pos[i].y = xi.y, pos[i].z = xi.z, pos[i].r = r[i];
+      far = std::max(far, nl.displacement2(i, xi, box));
     }
   }
+  p_kick_pending_ = false;
   ++steps_;
   time_ = static_cast<double>(steps_) * dt_;
   for (auto& w : walls_) w.point += dt_ * w.velocity;
-  if (moved) rebuild_neighbors();
+  if (unbuilt || nlist_.too_far(far)) rebuild_neighbors();
   std::visit([this](auto model) { force_loop<decltype(model)>(true); }, model_);
 }
 
@@ -347,7 +388,7 @@ void System::compute_forces() {
 template <class Model>
 void System::force_loop(bool kick) {
   const std::size_t n = p_.size();
-  const LoopArrays a{nlist_.offset.data(), nlist_.partner.data(), pos_.data(), active_.data(),
+  const LoopArrays a{nlist_.offset.data(), nlist_.partner.data(), nlist_.row.data(), pos_.data(), active_.data(),
                      hist_.data(), p_.x.data(), p_.v.data(), p_.w.data(), p_.r.data(),
                      p_.material.data(), p_.f.data(), p_.t.data(), n, 0, n,
                      wall_candidates_.data(), wall_hist_.data(), n};
@@ -356,10 +397,24 @@ void System::force_loop(bool kick) {
   batch_.resize(1);
   contact_loop<Model>({a, table_, box_, dt_, walls_, reference_kernel_}, batch_[0],
                         record_ ? &records_ : nullptr, wall_force_.data());
-  const double h = 0.5 * dt_;
+  if (kick) {
+    // Gravity and the second half-kick are left to the next step's first pass over the particles
+    // (or to sync()), as in the threaded step, which saves a pass over them.
+    p_kick_pending_ = true;
+    pending_h_ = 0.5 * dt_;
+    return;
+  }
   for (std::size_t i = 0; i < n; ++i)
-    end_step(p_.f[i], p_.v[i], p_.w[i], p_.t[i], p_.m[i], gravity_, kick && !p_.fixed[i], h,
+    end_step(p_.f[i], p_.v[i], p_.w[i], p_.t[i], p_.m[i], gravity_, false, 0.5 * dt_, p_.inv_m[i],
+             p_.inv_i[i]);
+}
+
+void System::finish_pending_kick() {
+  const std::size_t n = p_.size();
+  for (std::size_t i = 0; i < n; ++i)
+    end_step(p_.f[i], p_.v[i], p_.w[i], p_.t[i], p_.m[i], gravity_, !p_.fixed[i], pending_h_,
              p_.inv_m[i], p_.inv_i[i]);
+  p_kick_pending_ = false;
 }
 
 void System::set_threads(int threads) {

@@ -147,8 +147,9 @@ class System {
   static int saved_threads(const StateArchive& ar, const std::string& prefix = "system/");
 
  private:
-  // The forces at the current state on one thread; with `kick`, it ends with the second
-  // half-kick (the velocity Verlet step's last part).
+  // The forces at the current state on one thread, with gravity; with `kick` (a step), gravity
+  // and the second half-kick (the velocity Verlet step's last part) are left pending
+  // (p_kick_pending_) for the next step's first pass or sync().
   template <class Model>
   void force_loop(bool kick);
   // A step on more than one thread: each thread steps its own domain (below;
@@ -161,12 +162,17 @@ class System {
   // A threaded run keeps its state in the domains between rebuilds; this brings p_, hist_,
   // active_ and wall_hist_ up to date before they are read. They are a cache of the domains'
   // state there, which is why a const accessor may fill them.
+  // On one thread p_ itself may lack the last step's gravity and second half-kick (force_loop
+  // leaves them to the next step's first pass); this applies them too.
   void sync() const {
     if (domains_live_ && !synced_) const_cast<System*>(this)->gather_domains();
+    if (p_kick_pending_) const_cast<System*>(this)->finish_pending_kick();
   }
+  void finish_pending_kick();
   void rebuild_neighbors();
   void sort_particles(std::vector<std::uint32_t>& order) const;
   void refresh_packed_positions();
+  void drop_unreachable_pairs();
   void find_wall_candidates();
   void apply_order(const std::vector<std::uint32_t>& order);
 
@@ -225,6 +231,7 @@ class System {
     std::vector<Packed> pos;
     std::vector<std::uint32_t> offset, partner;  // local rows and partners; a pair's row is its
                                                  // smaller global index, as in nlist_
+    std::vector<std::uint32_t> row;              // the local row of each slot
     std::vector<ContactHistory> hist;
     std::vector<std::uint8_t> active;
     std::vector<std::vector<std::uint32_t>> wall_candidates;  // local indices, owned only
@@ -237,7 +244,8 @@ class System {
   bool domains_live_ = false;  // the domains hold the state (threads_ > 1)
   bool synced_ = true;         // p_, hist_, active_, wall_hist_ equal the domains' state
   bool kick_pending_ = false;  // the domains' last forces still lack gravity and the half-kick
-  double pending_h_ = 0;       // of that step: dt / 2
+  double pending_h_ = 0;       // of that step: dt / 2 (also of p_kick_pending_)
+  bool p_kick_pending_ = false;  // one thread: p_'s last forces lack gravity and the half-kick
   std::vector<ContactRecord> records_;
 };
 
