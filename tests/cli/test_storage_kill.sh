@@ -84,15 +84,24 @@ consistent() {  # $1: after what
   return $bad_n
 }
 no_workers() { ! pgrep -f "$D/runs" >/dev/null; }
+# The campaign's progress as the catalogue records it: each run's checkpoint (phase and time, from
+# the manager's checkpoint lines) and whether it is done (not running/interrupted, which a manager
+# changes at its start without any work). A kill waits for it to move past what the previous
+# manager left, so every kill comes after new work, however fast or loaded the machine: the
+# campaign's checkpoints (one a second per run) decide how many kills it allows, not a clock.
+progress() { [ -f "$D/catalogue.sqlite" ] && q "SELECT group_concat(coalesce(checkpoint_phase, '') || coalesce(checkpoint_time, '') || (status = 'done'), ',') FROM runs" 2>/dev/null; }
+moved() { [ "$(progress)" != "$before" ]; }
 kills=0
 all_consistent=1
 for k in $(seq 1 8); do
+  before=$(progress)
   "$WETDEM" study run "$STUDY" "${SETS[@]}" --dir "$D" --jobs 2 --checkpoint-every 1 --quiet >>"$T/k.log" 2>&1 &
   mgr=$!
   pids+=($mgr)
-  # 0.5 to 5.5 s: kills in deposition, in shear and, as the runs progress, near their ends.
-  delay="$((RANDOM % 5)).$(printf '%03d' $((RANDOM % 1000)))"
-  delay=$(awk -v d="$delay" 'BEGIN { print d + 0.5 }')
+  # After the first new checkpoint (or finished run) of this manager, then a random 0 to 0.5 s: kills in
+  # deposition, in shear and, as the runs progress, near their ends.
+  wait_for 120 moved || bad "kill $k: the campaign made no progress in 120 s"
+  delay="0.$(printf '%03d' $((RANDOM % 500)))"
   sleep "$delay"
   if ! kill -KILL $mgr 2>/dev/null; then
     wait $mgr
@@ -105,7 +114,7 @@ for k in $(seq 1 8); do
   wait_for 60 no_workers || bad "workers outlived their manager: $(pgrep -af "$D/runs")"
   st=$(q "SELECT group_concat(status || ', ' || attempts || ' attempt(s), checkpoint ' ||
                   coalesce(checkpoint_phase || ' t = ' || round(checkpoint_time, 4), 'none'), '; ') FROM runs")
-  echo "kill $k after $delay s: $st"
+  echo "kill $k $delay s after its progress: $st"
   consistent "after kill $k" || all_consistent=0
 done
 [ $kills -ge 4 ] && [ $all_consistent -eq 1 ] &&
