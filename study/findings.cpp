@@ -104,6 +104,13 @@ Verdict sign_verdict(double lo, double hi, Verdict positive, Verdict negative) {
   return Verdict::inconclusive;
 }
 
+// Where an interval lies against 0, as sign_verdict reads it: "the <what>'s interval lies above
+// 0", "... below 0" or "... includes 0".
+std::string sign_reason(const char* what, double lo, double hi) {
+  const char* where = lo > 0 ? "lies above 0" : hi < 0 ? "lies below 0" : "includes 0";
+  return fmt::format("the {}'s interval {}", what, where);
+}
+
 }  // namespace
 
 std::string verdict_name(Verdict v) {
@@ -407,9 +414,7 @@ Finding area_gamma_finding(double v, double paper_v, const std::vector<FindingRu
                  : "unweighted: no point has replicas",
       plateau_text);
   f.verdict = sign_verdict(s.lo, s.hi, Verdict::reproduced, Verdict::not_reproduced);
-  f.reason = f.verdict == Verdict::reproduced       ? "the slope's interval lies above 0"
-             : f.verdict == Verdict::not_reproduced ? "the slope's interval lies below 0"
-                                                    : "the slope's interval includes 0";
+  f.reason = sign_reason("slope", s.lo, s.hi);
   return f;
 }
 
@@ -476,9 +481,7 @@ Finding fast_dilation_finding(double slow_v, double fast_v, const std::vector<Fi
     return f;
   }
   f.verdict = sign_verdict(d.lo, d.hi, Verdict::reproduced, Verdict::not_reproduced);
-  f.reason = f.verdict == Verdict::reproduced       ? "the difference's interval lies above 0"
-             : f.verdict == Verdict::not_reproduced ? "the difference's interval lies below 0"
-                                                    : "the difference's interval includes 0";
+  f.reason = sign_reason("difference", d.lo, d.hi);
   return f;
 }
 
@@ -536,9 +539,7 @@ Finding fast_heave_finding(double slow_v, double fast_v, const std::vector<Findi
     return f;
   }
   f.verdict = sign_verdict(d.lo, d.hi, Verdict::not_reproduced, Verdict::reproduced);
-  f.reason = f.verdict == Verdict::reproduced       ? "the difference's interval lies below 0"
-             : f.verdict == Verdict::not_reproduced ? "the difference's interval lies above 0"
-                                                    : "the difference's interval includes 0";
+  f.reason = sign_reason("difference", d.lo, d.hi);
   return f;
 }
 
@@ -582,9 +583,7 @@ Finding phi_bo_finding(double v, double paper_v, const std::vector<FindingRun>& 
     return f;
   }
   f.verdict = sign_verdict(s.slope_lo, s.slope_hi, Verdict::not_reproduced, Verdict::reproduced);
-  f.reason = f.verdict == Verdict::reproduced       ? "the slope's interval lies below 0"
-             : f.verdict == Verdict::not_reproduced ? "the slope's interval lies above 0"
-                                                    : "the slope's interval includes 0";
+  f.reason = sign_reason("slope", s.slope_lo, s.slope_hi);
   return f;
 }
 
